@@ -1,0 +1,2 @@
+"""isph_mpi: parallel incompressible SPH for landslide tsunamis."""
+__version__ = "0.1.0"

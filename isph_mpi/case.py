@@ -1,0 +1,347 @@
+"""Case files: TOML -> validated, typed objects, before any rank allocates particle memory.
+
+A case file is data (STYLE.md 1): geometry, water, gauges, output times and solver options,
+with units in the key names. Every problem is reported as one :class:`CaseError` naming the key
+and the fix; the command line turns it into one line on stderr and exit status 2.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+class CaseError(ValueError):
+    """A case file that cannot be run. ``str(err)`` is one line: key, problem, fix."""
+
+
+# --------------------------------------------------------------------------------------------
+# typed objects
+@dataclass(frozen=True)
+class Wall:
+    name: str
+    points_m: tuple  # ((x, y), ...)
+    fluid_side: str = "left"
+
+
+@dataclass(frozen=True)
+class Water:
+    name: str
+    box_m: tuple  # (x0, x1, y0, y1)
+
+
+@dataclass(frozen=True)
+class Gauge:
+    name: str
+    x_m: float
+
+
+@dataclass
+class Case:
+    name: str
+    title: str
+    path: Path | None
+    text: str
+    # time
+    end_s: float
+    start_s: float
+    output_interval_s: float
+    output_times_s: tuple
+    cfl: float
+    force_factor: float
+    viscous_factor: float
+    dt_max_s: float
+    dt_min_s: float
+    dt_initial_s: float
+    # particles
+    spacing_m: float
+    h_factor: float
+    kernel: str
+    wall_layers: int
+    # fluid
+    density_kg_m3: float
+    kinematic_viscosity_m2_s: float
+    gravity_m_s2: tuple
+    # solver
+    ppe_source: str
+    blend_alpha: float
+    pressure_gradient: str
+    free_surface_threshold: float
+    surface_pressure: str
+    shifting_coefficient: float
+    shifting_max_fraction: float
+    rebalance_threshold: float
+    petsc_options: dict
+    # geometry
+    domain_box_m: tuple
+    walls: tuple
+    water: tuple
+    gauges: tuple = ()
+    gauge_interval_s: float = 0.01
+    vtk_enabled: bool = True
+
+    @property
+    def h_m(self) -> float:
+        return self.h_factor * self.spacing_m
+
+    def with_overrides(self, spacing_m=None, end_s=None) -> "Case":
+        """Command-line overrides, re-validated."""
+        c = dataclasses.replace(self)
+        if spacing_m is not None:
+            if not (spacing_m > 0 and math.isfinite(spacing_m)):
+                raise CaseError(f"--spacing: {spacing_m} is not a positive length in m; give e.g. --spacing 0.01")
+            c.spacing_m = float(spacing_m)
+        if end_s is not None:
+            if not (end_s > c.start_s):
+                raise CaseError(f"--end-time: {end_s} s is not after the start time {c.start_s} s; give a later end time")
+            c.end_s = float(end_s)
+            c.output_times_s = tuple(t for t in c.output_times_s if t <= c.end_s + 1e-12)
+        _check_geometry(c)
+        return c
+
+    def snapshot_times(self) -> list[float]:
+        """Times at which particle snapshots are written (always including start and end)."""
+        times = set(self.output_times_s)
+        if self.output_interval_s > 0:
+            n = int(math.floor((self.end_s - self.start_s) / self.output_interval_s + 1e-9))
+            times.update(round(self.start_s + k * self.output_interval_s, 12) for k in range(n + 1))
+        times.add(self.start_s)
+        times.add(self.end_s)
+        return sorted(t for t in times if self.start_s - 1e-12 <= t <= self.end_s + 1e-12)
+
+
+# --------------------------------------------------------------------------------------------
+# schema: section -> key -> (type, default or REQUIRED, check, fix hint)
+REQUIRED = object()
+
+
+def _pos(v):
+    return v > 0 and math.isfinite(v)
+
+
+def _nonneg(v):
+    return v >= 0 and math.isfinite(v)
+
+
+def _frac(v):
+    return 0 < v <= 1
+
+
+SCHEMA = {
+    "case": {
+        "name": (str, REQUIRED, lambda v: bool(v.strip()), "a short name such as \"dambreak\""),
+        "title": (str, "", None, "a one-line description"),
+    },
+    "time": {
+        "end_s": (float, REQUIRED, _pos, "a positive end time in s"),
+        "start_s": (float, 0.0, _nonneg, "0 or a positive start time in s"),
+        "output_interval_s": (float, 0.0, _nonneg, "a positive interval in s, or 0 for none"),
+        "output_times_s": (list, [], None, "a list of times in s"),
+        "cfl": (float, 0.2, lambda v: 0 < v <= 1, "a Courant number in (0, 1], e.g. 0.2"),
+        "force_factor": (float, 0.25, lambda v: 0 < v <= 1, "a number in (0, 1], e.g. 0.25"),
+        "viscous_factor": (float, 0.125, lambda v: 0 < v <= 1, "a number in (0, 1], e.g. 0.125"),
+        "dt_max_s": (float, 0.005, _pos, "a positive time step cap in s"),
+        "dt_min_s": (float, 1e-8, _pos, "a positive time step floor in s"),
+        "dt_initial_s": (float, 0.0, _nonneg, "a positive first time step in s, or 0 for automatic"),
+    },
+    "particles": {
+        "spacing_m": (float, REQUIRED, _pos, "a positive particle spacing in m, e.g. 0.01"),
+        "h_factor": (float, 1.3, lambda v: 1.0 <= v <= 2.0, "h/dx between 1.0 and 2.0, e.g. 1.3"),
+        "kernel": (str, "cubic_spline", lambda v: v in ("cubic_spline", "wendland_c2"),
+                   "\"cubic_spline\" or \"wendland_c2\""),
+        "wall_layers": (int, 0, lambda v: 0 <= v <= 10, "0 (automatic) or a layer count up to 10"),
+    },
+    "fluid": {
+        "density_kg_m3": (float, 1000.0, _pos, "a positive density in kg/m3, e.g. 1000"),
+        "kinematic_viscosity_m2_s": (float, 1e-6, _nonneg, "a kinematic viscosity >= 0 in m2/s, e.g. 1e-6"),
+        "gravity_m_s2": (list, [0.0, -9.81], lambda v: len(v) == 2, "two numbers [gx, gy] in m/s2"),
+    },
+    "solver": {
+        "ppe_source": (str, "density_invariant",
+                       lambda v: v in ("density_invariant", "divergence_free", "blend"),
+                       "\"density_invariant\", \"divergence_free\" or \"blend\""),
+        "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1, "a weight in [0, 1]"),
+        "pressure_gradient": (str, "corrected_difference",
+                              lambda v: v in ("corrected_difference", "symmetric"),
+                              "\"corrected_difference\" or \"symmetric\""),
+        "free_surface_threshold": (float, 1.5, lambda v: 0 < v < 2, "a value of div r in (0, 2), e.g. 1.5"),
+        "surface_pressure": (str, "depth", lambda v: v in ("depth", "zero"), "\"depth\" or \"zero\""),
+        "shifting_coefficient": (float, 2.0, _nonneg, "A >= 0 in D = A h |u| dt, e.g. 2"),
+        "shifting_max_fraction": (float, 0.2, lambda v: 0 <= v <= 1, "a fraction of dx in [0, 1]"),
+        "rebalance_threshold": (float, 0.1, _pos, "a load imbalance fraction, e.g. 0.1"),
+        "petsc_options": (dict, {}, None, "a table of PETSc options without the ppe_ prefix"),
+    },
+    "domain": {
+        "box_m": (list, REQUIRED, lambda v: len(v) == 4 and v[0] < v[1] and v[2] < v[3],
+                  "[x_min, x_max, y_min, y_max] with min < max"),
+    },
+    "gauges": {
+        "interval_s": (float, 0.01, _pos, "a positive sampling interval in s"),
+        "x_m": (dict, {}, None, "a table name = x position in m"),
+    },
+    "output": {
+        "vtk": (bool, True, None, "true or false"),
+    },
+}
+ARRAY_SCHEMA = {
+    "walls": {
+        "name": (str, REQUIRED, None, "a name"),
+        "points_m": (list, REQUIRED, lambda v: len(v) >= 2, "a list of at least two [x, y] points"),
+        "fluid_side": (str, "left", lambda v: v in ("left", "right"), "\"left\" or \"right\""),
+    },
+    "water": {
+        "name": (str, REQUIRED, None, "a name"),
+        "box_m": (list, REQUIRED, lambda v: len(v) == 4 and v[0] < v[1] and v[2] < v[3],
+                  "[x0, x1, y0, y1] with x0 < x1 and y0 < y1"),
+    },
+}
+
+
+def _typed(where, value, typ, fix):
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CaseError(f"{where}: expected a number, got {value!r}; give {fix}")
+        return float(value)
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CaseError(f"{where}: expected an integer, got {value!r}; give {fix}")
+        return value
+    if not isinstance(value, typ):
+        raise CaseError(f"{where}: expected {typ.__name__}, got {value!r}; give {fix}")
+    return value
+
+
+def _section(table, spec, where):
+    if not isinstance(table, dict):
+        raise CaseError(f"{where}: expected a table; see runs/dambreak.toml for the layout")
+    unknown = sorted(set(table) - set(spec))
+    if unknown:
+        raise CaseError(f"{where}.{unknown[0]}: unknown key; known keys are {', '.join(spec)}")
+    out = {}
+    for key, (typ, default, check, fix) in spec.items():
+        name = f"{where}.{key}"
+        if key not in table:
+            if default is REQUIRED:
+                raise CaseError(f"{name}: missing required key; add {key} = {fix}")
+            out[key] = default
+            continue
+        value = _typed(name, table[key], typ, fix)
+        if check is not None and not check(value):
+            raise CaseError(f"{name}: {value!r} is not allowed; give {fix}")
+        out[key] = value
+    return out
+
+
+def _number_list(where, seq, n=None):
+    vals = []
+    for v in seq:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CaseError(f"{where}: {v!r} is not a finite number; give numbers in m")
+        vals.append(float(v))
+    if n is not None and len(vals) != n:
+        raise CaseError(f"{where}: expected {n} numbers, got {len(vals)}")
+    return tuple(vals)
+
+
+def load_case(path) -> Case:
+    """Read and validate a case file. Raises :class:`CaseError` with one line on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(f"case file {path}: not found; give the path of a .toml file such as runs/dambreak.toml")
+    text = path.read_text()
+    return parse_case(text, path)
+
+
+def parse_case(text: str, path: Path | None = None) -> Case:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"case file {path or '<text>'}: not valid TOML ({exc}); fix the syntax") from None
+    known = set(SCHEMA) | set(ARRAY_SCHEMA)
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise CaseError(f"[{unknown[0]}]: unknown section; known sections are {', '.join(sorted(known))}")
+    sec = {name: _section(raw.get(name, {}), spec, name) for name, spec in SCHEMA.items()}
+    for name in ("case", "time", "particles", "domain"):
+        if name not in raw:
+            raise CaseError(f"[{name}]: missing required section; add it (see runs/dambreak.toml)")
+
+    walls = []
+    for k, tab in enumerate(raw.get("walls", [])):
+        d = _section(tab, ARRAY_SCHEMA["walls"], f"walls[{k}]")
+        pts = tuple(_number_list(f"walls[{k}].points_m[{i}]", p, 2) if isinstance(p, list) else
+                    _number_list(f"walls[{k}].points_m[{i}]", [p], 2) for i, p in enumerate(d["points_m"]))
+        for a, b in zip(pts[:-1], pts[1:]):
+            if a == b:
+                raise CaseError(f"walls[{k}] ({d['name']}).points_m: repeated point {a}; remove the duplicate")
+        walls.append(Wall(d["name"], pts, d["fluid_side"]))
+    if not walls:
+        raise CaseError("[[walls]]: no walls; add at least one [[walls]] polyline that holds the water")
+    water = []
+    for k, tab in enumerate(raw.get("water", [])):
+        d = _section(tab, ARRAY_SCHEMA["water"], f"water[{k}]")
+        water.append(Water(d["name"], _number_list(f"water[{k}].box_m", d["box_m"], 4)))
+    if not water:
+        raise CaseError("[[water]]: no water; add a [[water]] block with box_m = [x0, x1, y0, y1]")
+
+    t, p, f, s = sec["time"], sec["particles"], sec["fluid"], sec["solver"]
+    if t["end_s"] <= t["start_s"]:
+        raise CaseError(f"time.end_s: {t['end_s']} s is not after time.start_s = {t['start_s']} s; give a later end time")
+    if t["dt_min_s"] >= t["dt_max_s"]:
+        raise CaseError("time.dt_min_s: must be smaller than time.dt_max_s; lower dt_min_s")
+    out_times = _number_list("time.output_times_s", t["output_times_s"])
+    for v in out_times:
+        if v > t["end_s"] + 1e-12 or v < t["start_s"]:
+            raise CaseError(f"time.output_times_s: {v} s lies outside [start_s, end_s]; remove it or raise time.end_s")
+    gravity = _number_list("fluid.gravity_m_s2", f["gravity_m_s2"], 2)
+    opts = {}
+    for k, v in s["petsc_options"].items():
+        if not isinstance(v, (str, int, float, bool)):
+            raise CaseError(f"solver.petsc_options.{k}: {v!r} is not a scalar; give a string or number")
+        opts[k.lstrip("-").removeprefix("ppe_")] = v
+    gauges = []
+    for gname, gx in sec["gauges"]["x_m"].items():
+        gauges.append(Gauge(gname, _number_list(f"gauges.x_m.{gname}", [gx], 1)[0]))
+    case = Case(
+        name=sec["case"]["name"], title=sec["case"]["title"], path=path, text=text,
+        end_s=t["end_s"], start_s=t["start_s"], output_interval_s=t["output_interval_s"],
+        output_times_s=out_times, cfl=t["cfl"], force_factor=t["force_factor"],
+        viscous_factor=t["viscous_factor"], dt_max_s=t["dt_max_s"], dt_min_s=t["dt_min_s"],
+        dt_initial_s=t["dt_initial_s"],
+        spacing_m=p["spacing_m"], h_factor=p["h_factor"], kernel=p["kernel"], wall_layers=p["wall_layers"],
+        density_kg_m3=f["density_kg_m3"], kinematic_viscosity_m2_s=f["kinematic_viscosity_m2_s"],
+        gravity_m_s2=gravity,
+        ppe_source=s["ppe_source"], blend_alpha=s["blend_alpha"], pressure_gradient=s["pressure_gradient"],
+        free_surface_threshold=s["free_surface_threshold"], surface_pressure=s["surface_pressure"],
+        shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
+        rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
+        domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
+        walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
+        gauge_interval_s=sec["gauges"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
+    )
+    _check_geometry(case)
+    return case
+
+
+def _check_geometry(case: Case) -> None:
+    x0, x1, y0, y1 = case.domain_box_m
+    dx = case.spacing_m
+    for wall in case.walls:
+        for pt in wall.points_m:
+            if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):
+                raise CaseError(f"walls ({wall.name}): point {pt} lies outside domain.box_m; enlarge the domain box")
+    for wat in case.water:
+        a, b, c, d = wat.box_m
+        if not (x0 <= a and b <= x1 and y0 <= c and d <= y1):
+            raise CaseError(f"water ({wat.name}).box_m: {wat.box_m} is not inside domain.box_m; shrink it")
+        if (b - a) < dx or (d - c) < dx:
+            raise CaseError(f"water ({wat.name}).box_m: smaller than one particle spacing {dx} m; "
+                            "enlarge the box or lower particles.spacing_m")
+    for g in case.gauges:
+        if not (x0 < g.x_m < x1):
+            raise CaseError(f"gauges.x_m.{g.name}: x = {g.x_m} m lies outside the domain; move the gauge")
+    width = x1 - x0
+    if dx > width / 4:
+        raise CaseError(f"particles.spacing_m: {dx} m is too coarse for a {width} m domain; lower it")

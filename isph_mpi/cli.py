@@ -1,0 +1,167 @@
+"""Command line: ``python -m isph_mpi CASE.toml [options] [PETSc options]``, ``check`` and ``bench``.
+
+Under ``mpirun -n N`` every rank parses the same arguments and validates the same case file, so
+a bad case ends all ranks with exit status 2 and one message (from rank 0). A run that goes
+unstable ends all ranks with exit status 3. Any other exception aborts the whole MPI job
+(the semantics of ``python -m mpi4py``) instead of leaving the other ranks waiting.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import shutil
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 3
+
+
+def _run_parser():
+    p = argparse.ArgumentParser(
+        prog="python -m isph_mpi",
+        description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
+                    "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
+        epilog="Other commands: 'python -m isph_mpi check CASE.toml', 'python -m isph_mpi bench'.")
+    p.add_argument("case", help="case file (TOML), e.g. runs/dambreak.toml")
+    p.add_argument("--out", help="output folder (default output/<case name>)")
+    p.add_argument("--end-time", type=float, help="override time.end_s (s)")
+    p.add_argument("--spacing", type=float, help="override particles.spacing_m (m)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output folder")
+    p.add_argument("--quiet", action="store_true", help="only warnings and errors on the terminal")
+    p.add_argument("--no-vtk", action="store_true", help="do not write particle snapshots")
+    return p
+
+
+def _split_petsc(argv):
+    """Split argv into our arguments and PETSc options (``-name [value]`` with a single dash)."""
+    ours, petsc = [], []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("-") and not a.startswith("--") and len(a) > 2 and not _is_number(a):
+            petsc.append(a)
+            if i + 1 < len(argv) and (not argv[i + 1].startswith("-") or _is_number(argv[i + 1])):
+                petsc.append(argv[i + 1])
+                i += 1
+        else:
+            ours.append(a)
+        i += 1
+    return ours, petsc
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
+def _fail(rank, code, message):
+    if rank == 0:
+        print(f"isph_mpi: error: {message}", file=sys.stderr)
+    sys.exit(code)
+
+
+def _setup_logging(rank, quiet, log_file=None):
+    logger = logging.getLogger("isph_mpi")
+    logger.setLevel(logging.INFO)
+    logger.handlers.clear()
+    if rank == 0:
+        h = logging.StreamHandler(sys.stderr)
+        h.setLevel(logging.WARNING if quiet else logging.INFO)
+        h.setFormatter(logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S"))
+        logger.addHandler(h)
+        if log_file:
+            fh = logging.FileHandler(log_file)
+            fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+            logger.addHandler(fh)
+    return logger
+
+
+def main(argv=None):
+    argv = list(sys.argv[1:] if argv is None else argv)
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    rank = comm.Get_rank()
+    try:
+        if argv and argv[0] == "bench":
+            from .bench import main as bench_main
+
+            return bench_main(argv[1:])
+        if argv and argv[0] == "check":
+            return _check(argv[1:], rank)
+        return _run(argv, comm, rank)
+    except SystemExit:
+        raise
+    except BaseException:
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.flush()
+        if comm.Get_size() > 1:
+            comm.Abort(1)
+        raise
+
+
+def _load(case_path, rank, spacing=None, end_time=None):
+    from .case import CaseError, load_case
+
+    try:
+        case = load_case(case_path)
+        if spacing is not None or end_time is not None:
+            case = case.with_overrides(spacing_m=spacing, end_s=end_time)
+        return case
+    except CaseError as exc:
+        _fail(rank, EXIT_BAD_INPUT, str(exc))
+
+
+def _check(argv, rank):
+    p = argparse.ArgumentParser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
+    p.add_argument("case")
+    p.add_argument("--spacing", type=float)
+    args = p.parse_args(argv)
+    case = _load(args.case, rank, spacing=args.spacing)
+    from .solver import FLUID, generate_particles
+
+    x, kind = generate_particles(case)
+    n_f = int((kind == FLUID).sum())
+    if rank == 0:
+        print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
+              f"about {len(x) * 1.2e-3:.1f} MB of particle state")
+    return 0
+
+
+def _run(argv, comm, rank):
+    ours, petsc_args = _split_petsc(argv)
+    try:
+        args = _run_parser().parse_args(ours)
+    except SystemExit as exc:
+        sys.exit(EXIT_BAD_INPUT if exc.code not in (0, None) else 0)
+    case = _load(args.case, rank, spacing=args.spacing, end_time=args.end_time)
+    out = Path(args.out or Path("output") / case.name)
+    exists = out.exists() and any(out.iterdir())
+    if exists and not args.force:
+        _fail(rank, EXIT_BAD_INPUT, f"output folder {out} exists; pass --force to overwrite it or --out to choose another")
+    comm.Barrier()
+    if rank == 0:
+        if exists:
+            shutil.rmtree(out)
+        out.mkdir(parents=True, exist_ok=True)
+    comm.Barrier()
+
+    import petsc4py
+
+    petsc4py.init([sys.argv[0]] + petsc_args, comm=comm)
+    log = _setup_logging(rank, args.quiet, out / "run.log")
+    from .run import run_case
+    from .solver import RunFailure
+
+    try:
+        run_case(case, out, comm, write_vtk=not args.no_vtk)
+    except RunFailure as exc:
+        log.error("run stopped: %s", exc)
+        _fail(rank, EXIT_RUN_FAILED, f"run stopped ({exc.cause}): {exc}")
+    return 0

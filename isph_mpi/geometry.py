@@ -1,0 +1,172 @@
+"""Particle generation from case geometry: wall layers on polylines and a water fill.
+
+Walls
+-----
+Each polyline segment gets ``n_layers`` rows of boundary particles on the side away from the
+fluid, at distances ``(k + 1/2) dx`` from the line and evenly spaced (about ``dx``) along it, so
+inclined walls (15 deg, 45 deg, 10 deg) are as smooth as axis-aligned ones. Where two segments
+meet:
+
+* on the inside of the turn (the layers of both segments overlap) a particle is kept only if it
+  is nearer to its own segment than to any other one;
+* on the outside of the turn each strip is continued past the vertex, and the continuation
+  points inside the wall thickness that do not sit on an existing particle fill the corner
+  (a right-angle corner becomes an exact lattice square).
+
+Water
+-----
+A square lattice of spacing ``dx`` aligned with the water box, keeping the points on the fluid
+side of every wall and at least ``dx/2`` (less a small tolerance) from every wall line.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _segment_distance(points, a, b):
+    """Distance of ``points`` (n,2) to segment ab and the parameter of the nearest point."""
+    ab = b - a
+    t = np.clip(((points - a) @ ab) / (ab @ ab), 0.0, 1.0)
+    nearest = a + t[:, None] * ab
+    return np.hypot(*(points - nearest).T), t
+
+
+def _left_normal(a, b, fluid_side):
+    d = (b - a) / np.linalg.norm(b - a)
+    n = np.array([-d[1], d[0]])
+    return n if fluid_side == "left" else -n
+
+
+def signed_wall_distance(points, walls):
+    """Signed distance of ``points`` to the union of wall polylines: > 0 on the fluid side.
+
+    The sign comes from the segment nearest to each point; at a shared vertex, from the sum of
+    the two segment normals (the pseudo-normal), which is exact for polylines.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    best = np.full(len(points), np.inf)
+    sign = np.ones(len(points))
+    for wall in walls:
+        pts = np.asarray(wall.points_m, dtype=float)
+        normals = [_left_normal(pts[k], pts[k + 1], wall.fluid_side) for k in range(len(pts) - 1)]
+        for k in range(len(pts) - 1):
+            a, b = pts[k], pts[k + 1]
+            dist, t = _segment_distance(points, a, b)
+            n = normals[k].copy()
+            # at segment ends use the vertex pseudo-normal
+            n_pt = np.tile(n, (len(points), 1))
+            if k > 0:
+                at_a = t <= 0.0
+                n_pt[at_a] = n + normals[k - 1]
+            if k < len(pts) - 2:
+                at_b = t >= 1.0
+                n_pt[at_b] = n + normals[k + 1]
+            nearest = a + t[:, None] * (b - a)
+            s = np.sign(np.einsum("ij,ij->i", points - nearest, n_pt))
+            s[s == 0] = 1.0
+            closer = dist < best
+            best[closer] = dist[closer]
+            sign[closer] = s[closer]
+    return sign * best
+
+
+def wall_particles(wall, dx, n_layers):
+    """Boundary particles (m, shape (n, 2)) of one polyline wall."""
+    pts = np.asarray(wall.points_m, dtype=float)
+    n_seg = len(pts) - 1
+    normals = [_left_normal(pts[k], pts[k + 1], wall.fluid_side) for k in range(n_seg)]
+    strips = []
+    for k in range(n_seg):
+        a, b = pts[k], pts[k + 1]
+        length = np.linalg.norm(b - a)
+        n_along = max(1, int(round(length / dx)))
+        s = (np.arange(n_along) + 0.5) / n_along
+        base = a + s[:, None] * (b - a)
+        layers = [base - (j + 0.5) * dx * normals[k] for j in range(n_layers)]
+        strip = np.concatenate(layers)
+        seg_id = np.full(len(strip), k)
+        strips.append((strip, seg_id))
+    allp = np.concatenate([s for s, _ in strips])
+    seg = np.concatenate([i for _, i in strips])
+    # inside of turns: keep a particle only if its own segment is (one of) the nearest
+    keep = np.ones(len(allp), dtype=bool)
+    if n_seg > 1:
+        dists = np.stack([_segment_distance(allp, pts[k], pts[k + 1])[0] for k in range(n_seg)], axis=1)
+        own = dists[np.arange(len(allp)), seg]
+        keep = own <= dists.min(axis=1) + 1e-9 * dx
+    kept = allp[keep]
+    # outside of turns: continue each strip past its inner vertices by n_layers columns and keep
+    # the continuation points that lie on the wall side, within the wall thickness and not on
+    # top of a particle already placed (a 90 deg corner becomes an exact lattice square).
+    extra = []
+    for k in range(n_seg):
+        a, b = pts[k], pts[k + 1]
+        t = (b - a) / np.linalg.norm(b - a)
+        ends = []
+        if k > 0:
+            ends.append((a, -t))
+        if k < n_seg - 1:
+            ends.append((b, t))
+        for vertex, direction in ends:
+            for i in range(n_layers):
+                for j in range(n_layers):
+                    extra.append(vertex + (i + 0.5) * dx * direction - (j + 0.5) * dx * normals[k])
+    if extra:
+        extra = np.array(extra)
+        d = signed_wall_distance(extra, [wall])
+        extra = extra[(d < 0) & (-d <= n_layers * dx + 1e-9)]
+        placed = kept
+        for p in extra:
+            if np.min(np.hypot(*(placed - p).T)) > 0.6 * dx:
+                placed = np.concatenate([placed, p[None]])
+        kept = placed
+    return kept
+
+
+def remove_close(points, others, min_dist):
+    """Drop ``points`` that lie within ``min_dist`` of any of ``others`` (used where walls meet)."""
+    if len(points) == 0 or len(others) == 0:
+        return points
+    from .physics.neighbours import build_neighbour_lists
+
+    allp = np.concatenate([points, others])
+    ptr, idx = build_neighbour_lists(allp, len(points), len(allp), min_dist)
+    keep = np.array([not np.any(idx[ptr[i]:ptr[i + 1]] >= len(points)) for i in range(len(points))], dtype=bool)
+    return points[keep]
+
+
+def all_wall_particles(walls, dx, n_layers):
+    """Boundary particles of all walls; later walls drop particles that overlap earlier ones."""
+    acc = np.zeros((0, 2))
+    for wall in walls:
+        p = wall_particles(wall, dx, n_layers)
+        p = remove_close(p, acc, 0.5 * dx)
+        acc = np.concatenate([acc, p])
+    return acc
+
+
+def water_particles(water_boxes, walls, dx, exclude=None):
+    """Fluid particles (m) on a lattice filling the water boxes on the fluid side of the walls."""
+    out = []
+    for wat in water_boxes:
+        x0, x1, y0, y1 = wat.box_m
+        nx = int(math.floor((x1 - x0) / dx + 1e-9))
+        ny = int(math.floor((y1 - y0) / dx + 1e-9))
+        xs = x0 + (np.arange(nx) + 0.5) * dx
+        ys = y0 + (np.arange(ny) + 0.5) * dx
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        p = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        d = signed_wall_distance(p, walls)
+        p = p[d >= 0.5 * dx - 1e-6 * dx]
+        if exclude is not None:
+            p = p[~exclude(p)]
+        out.append(p)
+    pts = np.concatenate(out) if out else np.zeros((0, 2))
+    # overlapping boxes: drop duplicates
+    if len(pts):
+        key = np.round(pts / (1e-6 * dx)).astype(np.int64)
+        _, first = np.unique(key, axis=0, return_index=True)
+        pts = pts[np.sort(first)]
+    return pts

@@ -1,0 +1,129 @@
+"""Output folder: VTK particle snapshots (.vtu pieces, .pvtu per step, one .pvd series), CSV series, JSON.
+
+Each rank writes its own ``.vtu`` piece (meshio, binary, VTK_VERTEX cells); rank 0 writes the
+``.pvtu`` that lists the pieces of one step and rewrites the ``.pvd`` time series. Files that
+are rewritten during a run (.pvd, CSV, JSON) go through a temporary file and ``os.replace``, so
+a killed run leaves files that open.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import meshio
+import numpy as np
+
+VTK_TYPES = {np.dtype(np.float64): "Float64", np.dtype(np.float32): "Float32",
+             np.dtype(np.int8): "Int8", np.dtype(np.int32): "Int32", np.dtype(np.int64): "Int64"}
+
+
+def atomic_write_text(path, text):
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_json(path, obj):
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o))
+
+
+def point_fields(v, p, rho, kind, gid, rank, fs):
+    """The point data of a snapshot, in the documented names and types."""
+    n = len(p)
+    vel = np.zeros((n, 3))
+    vel[:, :2] = v
+    return {
+        "velocity": vel,
+        "pressure": np.asarray(p, dtype=np.float64),
+        "density": np.asarray(rho, dtype=np.float64),
+        "kind": np.asarray(kind, dtype=np.int8),
+        "gid": np.asarray(gid, dtype=np.int64),
+        "rank": np.full(n, rank, dtype=np.int32),
+        "free_surface": np.asarray(fs, dtype=np.int8),
+    }
+
+
+class SnapshotWriter:
+    """Writes one step's pieces and keeps the ``.pvd`` series up to date (rank 0)."""
+
+    def __init__(self, out_dir, comm, name="particles"):
+        self.out = Path(out_dir)
+        self.vtk_dir = self.out / "vtk"
+        self.comm = comm
+        self.name = name
+        self.entries = []  # (time, relative pvtu path)
+        if comm.Get_rank() == 0:
+            self.vtk_dir.mkdir(parents=True, exist_ok=True)
+        comm.Barrier()
+
+    def write(self, index, time, x, fields):
+        rank, size = self.comm.Get_rank(), self.comm.Get_size()
+        stem = f"{self.name}_{index:05d}"
+        pts = np.zeros((len(x), 3))
+        pts[:, :2] = x
+        cells = [("vertex", np.arange(len(x), dtype=np.int64).reshape(-1, 1))]
+        piece = self.vtk_dir / f"{stem}_r{rank:04d}.vtu"
+        tmp = piece.with_name(f".{piece.name}.tmp.vtu")
+        meshio.write(tmp, meshio.Mesh(pts, cells, point_data=fields), binary=True, compression="zlib")
+        os.replace(tmp, piece)
+        self.comm.Barrier()
+        if rank == 0:
+            arrays = "\n".join(
+                f'      <PDataArray type="{VTK_TYPES[np.dtype(a.dtype)]}" Name="{k}"'
+                + (f' NumberOfComponents="{a.shape[1]}"' if a.ndim == 2 else "") + "/>"
+                for k, a in fields.items())
+            pieces = "\n".join(f'    <Piece Source="{stem}_r{r:04d}.vtu"/>' for r in range(size))
+            pvtu = (f'<?xml version="1.0"?>\n<VTKFile type="PUnstructuredGrid" version="0.1" '
+                    f'byte_order="LittleEndian">\n  <PUnstructuredGrid GhostLevel="0">\n'
+                    f'    <PPointData>\n{arrays}\n    </PPointData>\n'
+                    f'    <PPoints>\n      <PDataArray type="Float64" NumberOfComponents="3"/>\n    </PPoints>\n'
+                    f'{pieces}\n  </PUnstructuredGrid>\n</VTKFile>\n')
+            atomic_write_text(self.vtk_dir / f"{stem}.pvtu", pvtu)
+            self.entries = [e for e in self.entries if e[0] < time - 1e-12]
+            self.entries.append((time, f"vtk/{stem}.pvtu"))
+            self._write_pvd()
+
+    def _write_pvd(self):
+        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
+        text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+                f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        atomic_write_text(self.out / f"{self.name}.pvd", text)
+
+
+def read_pvtu_points(pvtu_path):
+    """Read all pieces of one ``.pvtu`` step (for tests and post-processing): points and point data."""
+    import xml.etree.ElementTree as ET
+
+    pvtu_path = Path(pvtu_path)
+    root = ET.parse(pvtu_path).getroot()
+    pts, data = [], {}
+    for piece in root.iter("Piece"):
+        mesh = meshio.read(pvtu_path.parent / piece.attrib["Source"])
+        pts.append(mesh.points[:, :2])
+        for k, v in mesh.point_data.items():
+            data.setdefault(k, []).append(v)
+    return np.concatenate(pts), {k: np.concatenate(v) for k, v in data.items()}
+
+
+def read_pvd(pvd_path):
+    """List of (time, pvtu path) of a ``.pvd`` series."""
+    import xml.etree.ElementTree as ET
+
+    pvd_path = Path(pvd_path)
+    root = ET.parse(pvd_path).getroot()
+    return [(float(d.attrib["timestep"]), pvd_path.parent / d.attrib["file"]) for d in root.iter("DataSet")]

@@ -1,0 +1,93 @@
+"""Density summation, free-surface detection and kernel-gradient correction at one set of positions.
+
+* Density (Monaghan 1992): ``rho_i = sum_j m_j W_ij`` over fluid, wall and slide particles.
+* Free surface (Lee et al. 2008, J. Comput. Phys. 227; Lind et al. 2012): the divergence of
+  position ``div r_i = -sum_j V_j x_ij . grad_i W_ij`` is about 2 inside a 2-D fluid and drops
+  near a free surface; fluid particles with ``div r_i < threshold`` (1.5) are free-surface particles.
+* Kernel-gradient correction (Bonet & Lok 1999): ``L_i = (sum_j V_j grad_i W_ij (x) x_ji)^-1`` makes
+  ``L_i sum_j V_j (f_j - f_i) grad_i W_ij`` exact for linear ``f``.
+* Colour gradient ``grad C_i = sum_j V_j grad_i W_ij`` points into the fluid; ``-grad C/|grad C|``
+  is the outward free-surface normal.
+
+Volumes use the reference density, ``V_j = m_j / rho0``, so that one pass gives all of it.
+"""
+import numba as nb
+import numpy as np
+
+from .kernels import dw, w
+
+
+@nb.njit(cache=True)
+def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_threshold):
+    """Return ``rho, div_r, free_surface (int8), L (n,2,2), normal (n,2)`` for owned particles."""
+    rho = np.empty(n_local)
+    div_r = np.empty(n_local)
+    fs = np.zeros(n_local, dtype=np.int8)
+    L = np.zeros((n_local, 2, 2))
+    normal = np.zeros((n_local, 2))
+    for i in range(n_local):
+        s = 0.0
+        d = 0.0
+        m00 = 0.0
+        m01 = 0.0
+        m10 = 0.0
+        m11 = 0.0
+        gx = 0.0
+        gy = 0.0
+        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[k]
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
+            s += m[j] * w(r_ij, h, kernel)
+            if j == i or r_ij == 0.0:
+                continue
+            v_j = m[j] / rho0
+            f = v_j * dw(r_ij, h, kernel) / r_ij  # grad_i W_ij = f/V_j * x_ij
+            d -= f * r_ij * r_ij
+            gx += f * x_ij
+            gy += f * y_ij
+            # (grad W)_a (x_j - x_i)_b
+            m00 -= f * x_ij * x_ij
+            m01 -= f * x_ij * y_ij
+            m10 -= f * y_ij * x_ij
+            m11 -= f * y_ij * y_ij
+        rho[i] = s
+        div_r[i] = d
+        det = m00 * m11 - m01 * m10
+        if abs(det) > 0.25:
+            L[i, 0, 0] = m11 / det
+            L[i, 0, 1] = -m01 / det
+            L[i, 1, 0] = -m10 / det
+            L[i, 1, 1] = m00 / det
+        else:
+            L[i, 0, 0] = 1.0
+            L[i, 1, 1] = 1.0
+        g = np.sqrt(gx * gx + gy * gy)
+        if g > 0.0:
+            normal[i, 0] = -gx / g
+            normal[i, 1] = -gy / g
+        if kind[i] == 0 and d < fs_threshold:
+            fs[i] = 1
+    return rho, div_r, fs, L, normal
+
+
+@nb.njit(cache=True)
+def velocity_divergence(x, v, m, rho, nbr_ptr, nbr_idx, n_local, h, kernel):
+    """``div u_i = (1/rho_i) sum_j m_j (u_j - u_i) . grad_i W_ij`` (Monaghan 1992)."""
+    out = np.zeros(n_local)
+    for i in range(n_local):
+        s = 0.0
+        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[k]
+            if j == i:
+                continue
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
+            if r_ij == 0.0:
+                continue
+            f = m[j] * dw(r_ij, h, kernel) / r_ij
+            s += f * ((v[j, 0] - v[i, 0]) * x_ij + (v[j, 1] - v[i, 1]) * y_ij)
+        out[i] = s / rho[i]
+    return out

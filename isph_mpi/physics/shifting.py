@@ -1,0 +1,61 @@
+"""Fickian particle shifting, Lind, Xu, Stansby & Rogers (2012), J. Comput. Phys. 231, eqs. (17)-(23).
+
+    grad C_i = sum_j V_j (1 + R (W_ij / W(dx))^n) grad_i W_ij,   R = 0.2, n = 4
+    dr_i     = -D grad C_i,   D = A h |u_i| dt,   A = 2
+
+At and next to the free surface (free-surface particles and fluid particles with a free-surface
+neighbour) the component along the outward normal is removed (Lind et al. 2012, eq. 23), so the
+surface is not smeared. The shift is capped at ``max_shift`` (a fraction of dx) for robustness.
+Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr_i``.
+"""
+import numba as nb
+import numpy as np
+
+from .kernels import dw, w
+
+
+@nb.njit(cache=True)
+def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, h, kernel,
+                          rho0, dx, dt, coefficient, max_shift):
+    """Shift vectors (m) of owned fluid particles; zero for walls and slides."""
+    out = np.zeros((n_local, 2))
+    w_dx = w(dx, h, kernel)
+    for i in range(n_local):
+        if kind[i] != 0:
+            continue
+        gx = 0.0
+        gy = 0.0
+        near_surface = fs[i] == 1
+        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[k]
+            if j == i:
+                continue
+            if kind[j] == 0 and fs[j] == 1:
+                near_surface = True
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
+            if r_ij == 0.0:
+                continue
+            ratio = w(r_ij, h, kernel) / w_dx
+            f = m[j] / rho0 * (1.0 + 0.2 * ratio ** 4) * dw(r_ij, h, kernel) / r_ij
+            gx += f * x_ij
+            gy += f * y_ij
+        speed = np.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2)
+        d = coefficient * h * speed * dt
+        sx = -d * gx
+        sy = -d * gy
+        if near_surface:
+            nx = normal[i, 0]
+            ny = normal[i, 1]
+            dot = sx * nx + sy * ny
+            sx -= dot * nx
+            sy -= dot * ny
+        s = np.sqrt(sx * sx + sy * sy)
+        cap = max_shift * dx
+        if s > cap:
+            sx *= cap / s
+            sy *= cap / s
+        out[i, 0] = sx
+        out[i, 1] = sy
+    return out

@@ -1,0 +1,178 @@
+"""Run a case: output folder, snapshot schedule, summary and provenance around :class:`Simulation`."""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from . import __version__
+from .io.output import SnapshotWriter, atomic_write_text, point_fields, write_json
+from .solver import FLUID, RunFailure, Simulation
+
+log = logging.getLogger("isph_mpi")
+
+
+def git_hash():
+    try:
+        root = Path(__file__).resolve().parent.parent
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        h = out.stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return (h + ("-dirty" if dirty else "")) if h else "unknown"
+    except Exception:
+        return "unknown"
+
+
+def provenance(case, comm, solver):
+    import numba
+    import petsc4py
+    from petsc4py import PETSc
+
+    return {
+        "isph_mpi_version": __version__,
+        "git_hash": git_hash(),
+        "case_file": str(case.path) if case.path else None,
+        "case_sha256": hashlib.sha256(case.text.encode()).hexdigest(),
+        "n_ranks": comm.Get_size(),
+        "petsc_options": solver.options_used() if solver else {},
+        "versions": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "petsc4py": petsc4py.__version__,
+            "petsc": ".".join(map(str, PETSc.Sys.getVersion())),
+            "mpi": MPI.Get_library_version().splitlines()[0].strip(),
+        },
+        "command": sys.argv,
+        "host": platform.node(),
+    }
+
+
+def peak_rss_bytes():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def current_rss_bytes():
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return 0
+
+
+def snapshot(sim, writer, index):
+    o = sim.owned
+    fields = point_fields(o.v, o.p, o.rho, o.kind, o.gid, sim.rank, o.fs)
+    writer.write(index, sim.t, o.x, fields)
+
+
+def plan_dt(sim, t_next):
+    """Next dt, shortened so that steps land exactly on ``t_next`` without a tiny last step."""
+    dt = sim.next_dt()
+    remaining = t_next - sim.t
+    if remaining <= dt * (1 + 1e-9):
+        return remaining
+    if remaining < 2 * dt:
+        return 0.5 * remaining
+    return dt
+
+
+def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None):
+    """Run ``case`` to its end time, writing into ``out_dir``. Returns the summary dict.
+
+    ``on_step(sim)`` is called after every step (tests use it to collect series).
+    """
+    rank = comm.Get_rank()
+    out = Path(out_dir)
+    wall0 = time.perf_counter()
+    sim = Simulation(case, comm)
+    sim.initialise()
+    mem_baseline = current_rss_bytes()
+    n_fluid, n_total = sim.global_counts()
+    prov = provenance(case, comm, sim.solver)
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "case.toml", case.text)
+        write_json(out / "provenance.json", prov)
+        log.info("case %s: %d fluid + %d boundary particles on %d ranks, dx = %g m",
+                 case.name, n_fluid, n_total - n_fluid, comm.Get_size(), case.spacing_m)
+    comm.Barrier()
+    writer = SnapshotWriter(out, comm) if (write_vtk and case.vtk_enabled) else None
+    times = case.snapshot_times()
+    k_snap = 0
+    if writer:
+        with sim.timers("output"):
+            snapshot(sim, writer, k_snap)
+    k_snap += 1
+    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    t_loop = time.perf_counter()
+    failure = None
+    try:
+        for t_next in times[1:]:
+            while sim.t < t_next - 1e-12:
+                dt = plan_dt(sim, t_next)
+                sim.step(dt)
+                if abs(sim.t - t_next) < 1e-12:
+                    sim.t = t_next
+                if on_step:
+                    on_step(sim)
+                if rank == 0 and sim.step_count % 100 == 0:
+                    log.info("step %d  t = %.4f s  dt = %.3g s  PPE its %d", sim.step_count, sim.t, dt,
+                             sim.ppe_iterations[-1])
+                if max_steps and sim.step_count >= max_steps:
+                    break
+            if writer:
+                with sim.timers("output"):
+                    snapshot(sim, writer, k_snap)
+            k_snap += 1
+            if max_steps and sim.step_count >= max_steps:
+                break
+    except RunFailure as exc:
+        failure = exc
+    loop_seconds = time.perf_counter() - t_loop
+    n_fluid_end, n_total_end = sim.global_counts()
+    mem_peak = comm.allreduce(peak_rss_bytes(), op=MPI.MAX)
+    phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}
+    its = sim.ppe_iterations
+    summary = {
+        "case": case.name,
+        "n_fluid": n_fluid,
+        "n_boundary": n_total - n_fluid,
+        "n_particles": n_total,
+        "n_ranks": comm.Get_size(),
+        "spacing_m": case.spacing_m,
+        "steps": sim.step_count,
+        "t_end": sim.t,
+        "wall_seconds": time.perf_counter() - wall0,
+        "loop_seconds": loop_seconds,
+        "phase_seconds": phases,
+        "ppe_iterations_mean": float(np.mean(its)) if its else 0.0,
+        "ppe_iterations_max": int(np.max(its)) if its else 0,
+        "particle_steps_per_second": n_total * sim.step_count / loop_seconds if loop_seconds > 0 else 0.0,
+        "mass_relative_change": (sim.total_mass() - mass0) / mass0,
+        "fluid_volume_relative_change": (sim.fluid_volume() - vol0) / vol0,
+        "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),
+        "peak_rss_bytes_max_rank": mem_peak,
+        "memory_baseline_bytes": mem_baseline,
+        "status": "failed" if failure else "completed",
+        "failure": {"cause": failure.cause, "message": str(failure)} if failure else None,
+        "provenance": prov,
+    }
+    if rank == 0:
+        write_json(out / "summary.json", summary)
+        log.info("%s: %d steps to t = %.4f s in %.1f s (%.3g particle-steps/s)", summary["status"],
+                 sim.step_count, sim.t, summary["wall_seconds"], summary["particle_steps_per_second"])
+    if failure:
+        raise failure
+    return summary, sim

@@ -1,0 +1,325 @@
+"""The ISPH time loop: the only place where physics, MPI, PETSc and files meet.
+
+One step (DESIGN.md sections 3 and 4), as :meth:`Simulation.step` reads:
+
+1. migrate particles to the slab that owns them (recut slabs when unbalanced)
+2. halo exchange at r^n, neighbour lists at r^n
+3. predictor  u* = u^n + dt (g + nu lap u^n),  r* = r^n + dt u*      (fluid)
+4. halo refresh of r*, u*; neighbour lists at r*
+5. density rho*, free surface, kernel correction at r*
+6. PPE rows (owned, global column ids) -> one PETSc KSP solve for p^{n+1}
+7. halo refresh of p; corrector u^{n+1} = u* - dt grad p / rho*,  r^{n+1} = r^n + dt (u^{n+1} + u^n)/2
+8. Fickian shifting of r^{n+1} with a Taylor correction of u^{n+1}
+9. next dt from CFL, viscous and force limits
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from mpi4py import MPI
+
+from . import geometry
+from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
+from .physics.density import density_geometry, velocity_divergence
+from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
+from .physics.neighbours import build_neighbour_lists
+from .physics.ppe import SOURCE_IDS, active_walls, assemble_ppe, ppe_rhs_source, surface_pressure
+from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
+from .physics.shifting import shifting_displacement
+from .physics.viscosity import viscous_acceleration
+
+FLUID, WALL, SLIDE = 0, 1, 2
+#: per-particle state carried by migration and checkpoints
+STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs")
+
+
+class RunFailure(RuntimeError):
+    """The run went unstable; ``cause`` is a short key (nan, left_domain, ppe, dt_floor)."""
+
+    def __init__(self, cause, message):
+        super().__init__(message)
+        self.cause = cause
+
+
+@dataclass
+class Owned:
+    """Owned particles of this rank (arrays of length n_local)."""
+
+    x: np.ndarray
+    v: np.ndarray
+    acc: np.ndarray
+    m: np.ndarray
+    p: np.ndarray
+    rho: np.ndarray
+    kind: np.ndarray
+    gid: np.ndarray
+    fs: np.ndarray
+
+    @property
+    def n_local(self):
+        return len(self.m)
+
+    def arrays(self):
+        return [getattr(self, k) for k in STATE]
+
+    def replace(self, arrays):
+        for k, a in zip(STATE, arrays):
+            setattr(self, k, a)
+
+
+class Timers:
+    def __init__(self):
+        self.seconds = defaultdict(float)
+
+    def __call__(self, phase):
+        timers = self
+
+        class _T:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                timers.seconds[phase] += time.perf_counter() - self.t0
+
+        return _T()
+
+
+def generate_particles(case):
+    """All particles of the case as global arrays (start-up only): positions, kinds."""
+    dx = case.spacing_m
+    n_layers = case.wall_layers or int(math.ceil(2.0 * case.h_factor))
+    walls = geometry.all_wall_particles(case.walls, dx, n_layers)
+    fluid = geometry.water_particles(case.water, case.walls, dx)
+    fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
+    x = np.concatenate([fluid, walls])
+    kind = np.concatenate([np.full(len(fluid), FLUID, np.int8), np.full(len(walls), WALL, np.int8)])
+    return x, kind
+
+
+class Simulation:
+    """State and time stepping of one run on one communicator."""
+
+    def __init__(self, case, comm=MPI.COMM_WORLD, solver=None):
+        from .parallel.ppe_solver import PPESolver
+
+        self.case = case
+        self.comm = comm
+        self.rank, self.size = comm.Get_rank(), comm.Get_size()
+        self.dx = case.spacing_m
+        self.h = case.h_m
+        self.kernel = KERNEL_IDS[case.kernel]
+        self.rho0 = case.density_kg_m3
+        self.nu = case.kinematic_viscosity_m2_s
+        self.g = np.array(case.gravity_m_s2)
+        self.radius = 2.0 * self.h
+        # halo reaches the support at r* after particles moved up to 0.3 h in the predictor
+        self.halo_width = 2.0 * self.h + 0.6 * self.h
+        self.timers = Timers()
+        self.solver = solver or PPESolver(comm, case.petsc_options)
+        self.t = case.start_s
+        self.step_count = 0
+        self.dt = case.dt_initial_s or min(case.dt_max_s, case.force_factor * math.sqrt(self.h / max(np.linalg.norm(self.g), 1e-12)))
+        self.ppe_iterations = []
+        self.x_range = (case.domain_box_m[0], case.domain_box_m[1])
+        self.cuts = None
+        self.owned = None
+        self.n_fluid = self.n_boundary = 0
+
+    # ---------------------------------------------------------------------------------------
+    def initialise(self):
+        """Generate the particles; each rank keeps its own slab."""
+        with self.timers("startup"):
+            x, kind = generate_particles(self.case)
+            n = len(x)
+            self.n_fluid = int(np.sum(kind == FLUID))
+            self.n_boundary = n - self.n_fluid
+            mass = self.rho0 / lattice_kernel_sum(self.dx, self.h, self.kernel)
+            self.particle_mass = mass
+            gid = np.arange(n, dtype=np.int64)
+            # cuts from the (identical on every rank) global set; then keep our slab only
+            cuts = balanced_cuts(MPI.COMM_SELF, x[:, 0], self.x_range) if self.size == 1 else None
+            if self.size > 1:
+                xs = np.sort(x[:, 0])
+                cuts = np.empty(self.size + 1)
+                cuts[0], cuts[-1] = -np.inf, np.inf
+                for r in range(1, self.size):
+                    cuts[r] = xs[(n * r) // self.size]
+            self.cuts = cuts
+            from .parallel.decomposition import owner_of
+
+            mine = owner_of(cuts, x[:, 0]) == self.rank
+            n_l = int(mine.sum())
+            z2 = np.zeros((n_l, 2))
+            self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
+                               m=np.full(n_l, mass), p=np.zeros(n_l), rho=np.full(n_l, self.rho0),
+                               kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8))
+            del x, kind, gid
+
+    def global_counts(self):
+        o = self.owned
+        return (self.comm.allreduce(int(np.sum(o.kind == FLUID))), self.comm.allreduce(o.n_local))
+
+    # ---------------------------------------------------------------------------------------
+    def _rebalance_and_migrate(self):
+        o = self.owned
+        if self.size > 1 and imbalance(self.comm, o.n_local) > self.case.rebalance_threshold:
+            self.cuts = balanced_cuts(self.comm, o.x[:, 0], self.x_range)
+        o.replace(migrate(self.comm, self.cuts, o.x, o.arrays()))
+
+    def step(self, dt):
+        """Advance the owned particles by one step of ``dt`` seconds."""
+        T = self.timers
+        c = self.case
+        h, kern, rho0 = self.h, self.kernel, self.rho0
+
+        # 1. migration
+        with T("communication"):
+            self._rebalance_and_migrate()
+        o = self.owned
+        n = o.n_local
+        fluid = o.kind == FLUID
+
+        # 2. halo at r^n
+        with T("communication"):
+            halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
+            hx, hv, hm, hrho, hkind = halo.exchange([o.x, o.v, o.m, o.rho, o.kind])
+        x_all = np.concatenate([o.x, hx])
+        v_all = np.concatenate([o.v, hv])
+        m_all = np.concatenate([o.m, hm])
+        rho_all = np.concatenate([o.rho, hrho])
+        kind_all = np.concatenate([o.kind, hkind])
+        n_all = len(x_all)
+        with T("neighbours"):
+            ptr, idx = build_neighbour_lists(x_all, n, n_all, self.radius)
+
+        # 3. predictor
+        with T("predictor"):
+            visc = viscous_acceleration(x_all, v_all, m_all, rho_all, kind_all, ptr, idx, n, h, kern, self.nu) \
+                if self.nu > 0 else np.zeros((n, 2))
+            v_star = o.v.copy()
+            v_star[fluid] += dt * (self.g + visc[fluid])
+            x_star = o.x + dt * v_star
+
+        # 4. refresh predicted fields; neighbours at r*
+        with T("communication"):
+            hxs, hvs = halo.exchange([x_star, v_star])
+        xs_all = np.concatenate([x_star, hxs])
+        vs_all = np.concatenate([v_star, hvs])
+        with T("neighbours"):
+            ptr, idx = build_neighbour_lists(xs_all, n, n_all, self.radius)
+
+        # 5. density, free surface, correction matrices at r*
+        with T("density"):
+            rho, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h, kern,
+                                                          rho0, c.free_surface_threshold)
+            rho[~fluid] = rho0
+            active = active_walls(kind_all, ptr, idx, n)
+            depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
+            g_minus_a = self.g - o.acc
+            p_surf = surface_pressure(normal, g_minus_a, fs, o.kind, n, rho0, depth)
+            row_start = self.comm.exscan(n) or 0
+            col = row_start + np.arange(n, dtype=np.int64)
+        with T("communication"):
+            hrho2, hfs, hact, hcol, hps = halo.exchange([rho, fs, active, col, p_surf])
+        rho_s = np.concatenate([rho, hrho2])
+
+        # 6. PPE
+        with T("ppe_assembly"):
+            div_u = velocity_divergence(xs_all, vs_all, m_all, rho_s, ptr, idx, n, h, kern) \
+                if c.ppe_source != "density_invariant" else np.zeros(n)
+            neg_src = ppe_rhs_source(rho, div_u, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source], c.blend_alpha)
+            g_wall = np.tile(self.g, (n_all, 1))
+            g_wall[:n] -= np.where(fluid[:, None], 0.0, o.acc)
+            indptr, cols, vals, rhs = assemble_ppe(
+                xs_all, m_all, rho_s, kind_all, np.concatenate([fs, hfs]), np.concatenate([active, hact]),
+                np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_wall,
+                ptr, idx, n, h, kern, rho0)
+        with T("ppe_solve"):
+            p, its, reason = self.solver.solve(n, indptr, cols, vals, rhs, o.p)
+        self.ppe_iterations.append(its)
+        if reason < 0:
+            raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
+                             f"at step {self.step_count + 1}, t = {self.t + dt:.6g} s")
+
+        # 7. corrector
+        with T("communication"):
+            (hp,) = halo.exchange([p])
+        p_all = np.concatenate([p, hp])
+        with T("corrector"):
+            gp = pressure_gradient(xs_all, m_all, rho_s, p_all, L, ptr, idx, n, h, kern,
+                                   GRADIENT_IDS[c.pressure_gradient])
+            v_new = v_star.copy()
+            v_new[fluid] -= dt * gp[fluid] / rho[fluid, None]
+            x_new = o.x.copy()
+            x_new[fluid] += 0.5 * dt * (v_new[fluid] + o.v[fluid])
+
+        # 8. shifting
+        with T("shifting"):
+            if c.shifting_coefficient > 0:
+                fs_all = np.concatenate([fs, hfs])
+                dr = shifting_displacement(xs_all, v_new,
+                                           m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
+                                           self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
+                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_s, L, ptr, idx, n, h, kern)
+                x_new += dr
+                v_new += np.einsum("iab,ib->ia", grad_u, dr)
+
+        acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
+        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs])
+        self.t += dt
+        self.step_count += 1
+        self._check_health()
+
+    # ---------------------------------------------------------------------------------------
+    def _check_health(self):
+        o = self.owned
+        x0, x1, y0, y1 = self.case.domain_box_m
+        bad = 0
+        if not (np.all(np.isfinite(o.x)) and np.all(np.isfinite(o.v)) and np.all(np.isfinite(o.p))):
+            bad = 1
+        elif o.n_local and (o.x[:, 0].min() < x0 or o.x[:, 0].max() > x1 or o.x[:, 1].min() < y0 or o.x[:, 1].max() > y1):
+            bad = 2
+        bad = self.comm.allreduce(bad, op=MPI.MAX)
+        where = f"at step {self.step_count}, t = {self.t:.6g} s"
+        if bad == 1:
+            raise RunFailure("nan", f"non-finite position, velocity or pressure {where}; lower time.cfl or time.dt_max_s")
+        if bad == 2:
+            raise RunFailure("left_domain", f"a particle left domain.box_m {where}; the run went unstable "
+                             "or the box is too small")
+
+    def next_dt(self):
+        """Adaptive step: min(CFL h/u_max, C_v h^2/nu, C_F sqrt(h/a_max), dt_max)."""
+        c = self.case
+        o = self.owned
+        fl = o.kind == FLUID
+        u_max = float(np.sqrt(np.max(np.sum(o.v[fl] ** 2, axis=1)))) if fl.any() else 0.0
+        a_max = float(np.sqrt(np.max(np.sum(o.acc[fl] ** 2, axis=1)))) if fl.any() else 0.0
+        u_max = self.comm.allreduce(u_max, op=MPI.MAX)
+        a_max = max(self.comm.allreduce(a_max, op=MPI.MAX), float(np.linalg.norm(self.g)))
+        dt = c.dt_max_s
+        if u_max > 0:
+            dt = min(dt, c.cfl * self.h / u_max)
+        if self.nu > 0:
+            dt = min(dt, c.viscous_factor * self.h ** 2 / self.nu)
+        if a_max > 0:
+            dt = min(dt, c.force_factor * math.sqrt(self.h / a_max))
+        dt = min(dt, 1.25 * self.dt)  # gentle growth
+        if dt < c.dt_min_s:
+            raise RunFailure("dt_floor", f"time step {dt:.3g} s fell below time.dt_min_s = {c.dt_min_s:.3g} s "
+                             f"at step {self.step_count}, t = {self.t:.6g} s; the flow went unstable")
+        self.dt = dt
+        return dt
+
+    # ---------------------------------------------------------------------------------------
+    def fluid_volume(self):
+        o = self.owned
+        fl = o.kind == FLUID
+        return self.comm.allreduce(float(np.sum(o.m[fl] / o.rho[fl])))
+
+    def total_mass(self):
+        o = self.owned
+        return self.comm.allreduce(float(np.sum(o.m[o.kind == FLUID])))

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# One set-up recipe for isph_mpi, used by README commands, .ci/run and the Dockerfile.
+#
+# Creates .venv in the checkout and installs everything missing:
+#   1. Debian packages: liblapack-dev, mpich + libmpich-dev (MPI at the fixed prefix /usr).
+#   2. mpi4py built from source against /usr/bin/mpicc (no bundled MPI wheel).
+#   3. PETSc (built from source once, ~25-30 min on 2 cores) and petsc4py, as wheels kept in
+#      $ISPH_WHEELS (default ~/.cache/isph_mpi/wheels) so that later set-ups take a minute.
+#      The wheels link only against /usr MPI and /usr LAPACK, so they work from any clone.
+#   4. The isph_mpi package itself (editable) with its test extras.
+# Idempotent: a second call with everything present returns in seconds.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="${ISPH_VENV:-$ROOT/.venv}"
+WHEELS="${ISPH_WHEELS:-${XDG_CACHE_HOME:-$HOME/.cache}/isph_mpi/wheels}"
+PETSC_VERSION="3.26.1"
+MPI4PY_VERSION="4.1.2"
+STAMP="$VENV/.isph_setup_done"
+
+log() { echo "[setup] $*" >&2; }
+
+if [[ -f "$STAMP" && "$STAMP" -nt "$ROOT/pyproject.toml" && "$STAMP" -nt "$ROOT/tools/setup.sh" ]]; then
+    exit 0
+fi
+
+# 1. system packages ---------------------------------------------------------------------
+missing=()
+for pkg in liblapack-dev mpich libmpich-dev pkg-config; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
+done
+if (( ${#missing[@]} )); then
+    log "installing Debian packages: ${missing[*]}"
+    SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+export MPICC=/usr/bin/mpicc MPICXX=/usr/bin/mpicxx
+
+# 2. virtual environment -----------------------------------------------------------------
+if [[ ! -x "$VENV/bin/python" ]]; then
+    log "creating virtual environment $VENV"
+    python3 -m venv "$VENV"
+fi
+PY="$VENV/bin/python"
+PIP=("$PY" -m pip --disable-pip-version-check -q)
+"${PIP[@]}" install -U "pip>=24" setuptools wheel "cython>=3.1" "numpy>=1.26,<2.4"
+mkdir -p "$WHEELS"
+
+have_wheel() { compgen -G "$WHEELS/$1-$2-*.whl" >/dev/null; }
+
+# 3a. mpi4py against Debian's MPICH ------------------------------------------------------
+if ! have_wheel mpi4py "$MPI4PY_VERSION"; then
+    log "building mpi4py $MPI4PY_VERSION against /usr/bin/mpicc"
+    "${PIP[@]}" wheel --no-deps --no-binary=mpi4py -w "$WHEELS" "mpi4py==$MPI4PY_VERSION"
+fi
+"${PIP[@]}" install --no-index --find-links "$WHEELS" "mpi4py==$MPI4PY_VERSION"
+
+# 3b. PETSc ------------------------------------------------------------------------------
+if ! have_wheel petsc "$PETSC_VERSION"; then
+    log "building PETSc $PETSC_VERSION from source (first time only: about 25-30 minutes on 2 cores)"
+    PETSC_CONFIGURE_OPTIONS="--with-cuda=0 --with-fc=0 --with-x=0" \
+        "${PIP[@]}" wheel --no-deps -w "$WHEELS" "petsc==$PETSC_VERSION"
+fi
+"${PIP[@]}" install --no-index --find-links "$WHEELS" "petsc==$PETSC_VERSION"
+
+# 3c. petsc4py (built against the installed PETSc, without build isolation) --------------
+if ! have_wheel petsc4py "$PETSC_VERSION"; then
+    log "building petsc4py $PETSC_VERSION"
+    "${PIP[@]}" wheel --no-deps --no-build-isolation -w "$WHEELS" "petsc4py==$PETSC_VERSION"
+fi
+"${PIP[@]}" install --no-index --find-links "$WHEELS" "petsc4py==$PETSC_VERSION"
+
+# 4. the package -------------------------------------------------------------------------
+if [[ -f "$ROOT/pyproject.toml" ]]; then
+    log "installing isph_mpi (editable) with test extras"
+    "${PIP[@]}" install --find-links "$WHEELS" -e "$ROOT[test]"
+fi
+"$PY" -c "from petsc4py import PETSc; from mpi4py import MPI; import numba, h5py, meshio" 
+touch "$STAMP"
+log "environment ready: $VENV"
