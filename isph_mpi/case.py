@@ -159,7 +159,7 @@ SCHEMA = {
         "gravity_m_s2": (list, [0.0, -9.81], lambda v: len(v) == 2, "two numbers [gx, gy] in m/s2"),
     },
     "solver": {
-        "ppe_source": (str, "density_invariant",
+        "ppe_source": (str, "blend",
                        lambda v: v in ("density_invariant", "divergence_free", "blend"),
                        "\"density_invariant\", \"divergence_free\" or \"blend\""),
         "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1, "a weight in [0, 1]"),

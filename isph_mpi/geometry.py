@@ -170,3 +170,21 @@ def water_particles(water_boxes, walls, dx, exclude=None):
         _, first = np.unique(key, axis=0, return_index=True)
         pts = pts[np.sort(first)]
     return pts
+
+
+def wall_normals(points, walls):
+    """Unit normal of each boundary particle, towards the fluid: the direction from the particle
+    to its nearest point on the wall polylines (a corner particle points at its vertex)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    best = np.full(len(points), np.inf)
+    near = np.zeros_like(points)
+    for wall in walls:
+        pts = np.asarray(wall.points_m, dtype=float)
+        for k in range(len(pts) - 1):
+            a, b = pts[k], pts[k + 1]
+            dist, t = _segment_distance(points, a, b)
+            closer = dist < best
+            best[closer] = dist[closer]
+            near[closer] = a + t[closer, None] * (b - a)
+    d = near - points
+    return d / np.maximum(np.hypot(*d.T), 1e-300)[:, None]

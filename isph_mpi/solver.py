@@ -24,17 +24,17 @@ from mpi4py import MPI
 
 from . import geometry
 from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
-from .physics.density import density_geometry, velocity_divergence
+from .physics.density import density_geometry, density_split, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_neighbour_lists
-from .physics.ppe import SOURCE_IDS, active_walls, assemble_ppe, ppe_rhs_source, surface_pressure
+from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
 from .physics.viscosity import viscous_acceleration
 
 FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
-STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs")
+STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw")
 
 
 class RunFailure(RuntimeError):
@@ -58,6 +58,7 @@ class Owned:
     kind: np.ndarray
     gid: np.ndarray
     fs: np.ndarray
+    nw: np.ndarray  # unit normal of boundary particles, into the fluid (zero for fluid)
 
     @property
     def n_local(self):
@@ -97,7 +98,9 @@ def generate_particles(case):
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     x = np.concatenate([fluid, walls])
     kind = np.concatenate([np.full(len(fluid), FLUID, np.int8), np.full(len(walls), WALL, np.int8)])
-    return x, kind
+    normal = np.zeros_like(x)
+    normal[len(fluid):] = geometry.wall_normals(walls, case.walls)
+    return x, kind, normal
 
 
 class Simulation:
@@ -133,7 +136,7 @@ class Simulation:
     def initialise(self):
         """Generate the particles; each rank keeps its own slab."""
         with self.timers("startup"):
-            x, kind = generate_particles(self.case)
+            x, kind, normal = generate_particles(self.case)
             n = len(x)
             self.n_fluid = int(np.sum(kind == FLUID))
             self.n_boundary = n - self.n_fluid
@@ -156,7 +159,8 @@ class Simulation:
             z2 = np.zeros((n_l, 2))
             self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
                                m=np.full(n_l, mass), p=np.zeros(n_l), rho=np.full(n_l, self.rho0),
-                               kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8))
+                               kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
+                               nw=normal[mine].copy())
             del x, kind, gid
 
     def global_counts(self):
@@ -186,15 +190,23 @@ class Simulation:
         # 2. halo at r^n
         with T("communication"):
             halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
-            hx, hv, hm, hrho, hkind = halo.exchange([o.x, o.v, o.m, o.rho, o.kind])
+            hx, hv, hm, hrho, hkind, hacc, hnw = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
         x_all = np.concatenate([o.x, hx])
         v_all = np.concatenate([o.v, hv])
         m_all = np.concatenate([o.m, hm])
         rho_all = np.concatenate([o.rho, hrho])
         kind_all = np.concatenate([o.kind, hkind])
+        # g - a of every boundary particle (the Neumann pairs); unused for fluid entries
+        g_minus_a = self.g - np.concatenate([o.acc, hacc])
+        nw_all = np.concatenate([o.nw, hnw])
         n_all = len(x_all)
         with T("neighbours"):
             ptr, idx = build_neighbour_lists(x_all, n, n_all, self.radius)
+        with T("density"):
+            # wall part of the density at r^n: the predictor's own displacement of particle i
+            # towards a wall is answered by the wall rows of the PPE, not by the density source
+            rho_fluid_n, rho_wall_n = density_split(x_all, m_all, kind_all, ptr, idx, n, h, kern)
+            rho_n = rho_fluid_n + rho_wall_n
 
         # 3. predictor
         with T("predictor"):
@@ -214,30 +226,31 @@ class Simulation:
 
         # 5. density, free surface, correction matrices at r*
         with T("density"):
-            rho, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h, kern,
-                                                          rho0, c.free_surface_threshold)
+            _, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h, kern,
+                                                        rho0, c.free_surface_threshold)
+            rho_fluid_star, _ = density_split(xs_all, m_all, kind_all, ptr, idx, n, h, kern)
+            rho = rho_fluid_star + rho_wall_n
             rho[~fluid] = rho0
-            active = active_walls(kind_all, ptr, idx, n)
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
-            g_minus_a = self.g - o.acc
-            p_surf = surface_pressure(normal, g_minus_a, fs, o.kind, n, rho0, depth)
+            p_surf = surface_pressure(normal, self.g, fs, o.kind, n, rho0, depth)
             row_start = self.comm.exscan(n) or 0
             col = row_start + np.arange(n, dtype=np.int64)
         with T("communication"):
-            hrho2, hfs, hact, hcol, hps = halo.exchange([rho, fs, active, col, p_surf])
-        rho_s = np.concatenate([rho, hrho2])
+            hfs, hcol, hps = halo.exchange([fs, col, p_surf])
+        # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
+        # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
+        # truncated) only measures compression, in the density-invariant source.
+        rho_c = np.full(n_all, rho0)
 
         # 6. PPE
         with T("ppe_assembly"):
-            div_u = velocity_divergence(xs_all, vs_all, m_all, rho_s, ptr, idx, n, h, kern) \
+            div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
                 if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, div_u, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source], c.blend_alpha)
-            g_wall = np.tile(self.g, (n_all, 1))
-            g_wall[:n] -= np.where(fluid[:, None], 0.0, o.acc)
+            neg_src = ppe_rhs_source(rho, rho_n, div_u, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source], c.blend_alpha)
             indptr, cols, vals, rhs = assemble_ppe(
-                xs_all, m_all, rho_s, kind_all, np.concatenate([fs, hfs]), np.concatenate([active, hact]),
-                np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_wall,
-                ptr, idx, n, h, kern, rho0)
+                xs_all, m_all, rho_c, kind_all, np.concatenate([fs, hfs]),
+                np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
+                rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
         with T("ppe_solve"):
             p, its, reason = self.solver.solve(n, indptr, cols, vals, rhs, o.p)
         self.ppe_iterations.append(its)
@@ -250,12 +263,13 @@ class Simulation:
             (hp,) = halo.exchange([p])
         p_all = np.concatenate([p, hp])
         with T("corrector"):
-            gp = pressure_gradient(xs_all, m_all, rho_s, p_all, L, ptr, idx, n, h, kern,
-                                   GRADIENT_IDS[c.pressure_gradient])
+            gp = pressure_gradient(xs_all, m_all, rho_c, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, L, ptr, idx, n, h, kern,
+                                   rho0, GRADIENT_IDS[c.pressure_gradient])
             v_new = v_star.copy()
-            v_new[fluid] -= dt * gp[fluid] / rho[fluid, None]
+            v_new[fluid] -= dt * gp[fluid] / rho0
             x_new = o.x.copy()
             x_new[fluid] += 0.5 * dt * (v_new[fluid] + o.v[fluid])
+            p = boundary_pressure(xs_all, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, ptr, idx, n, h, kern, rho0)
 
         # 8. shifting
         with T("shifting"):
@@ -264,12 +278,12 @@ class Simulation:
                 dr = shifting_displacement(xs_all, v_new,
                                            m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
                                            self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
-                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_s, L, ptr, idx, n, h, kern)
+                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_c, L, ptr, idx, n, h, kern)
                 x_new += dr
                 v_new += np.einsum("iab,ib->ia", grad_u, dr)
 
         acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
-        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs])
+        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw])
         self.t += dt
         self.step_count += 1
         self._check_health()

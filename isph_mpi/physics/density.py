@@ -69,18 +69,58 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
             normal[i, 1] = -gy / g
         if kind[i] == 0 and d < fs_threshold:
             fs[i] = 1
+        elif kind[i] == 0 and d < 1.9 and g > 0.0:
+            # scan cone (after Marrone et al. 2010, Comput. Methods Appl. Mech. Eng. 199): a
+            # particle with no neighbour within 30 deg of its outward normal borders a void,
+            # e.g. at the water line on a wall, where wall particles above the water raise div r
+            empty = True
+            for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                j = nbr_idx[k]
+                if j == i:
+                    continue
+                x_ji = x[j, 0] - x[i, 0]
+                y_ji = x[j, 1] - x[i, 1]
+                r = np.sqrt(x_ji * x_ji + y_ji * y_ji)
+                if r > 0.0 and (x_ji * normal[i, 0] + y_ji * normal[i, 1]) > 0.866 * r:
+                    empty = False
+                    break
+            if empty:
+                fs[i] = 1
     return rho, div_r, fs, L, normal
 
 
 @nb.njit(cache=True)
-def velocity_divergence(x, v, m, rho, nbr_ptr, nbr_idx, n_local, h, kernel):
-    """``div u_i = (1/rho_i) sum_j m_j (u_j - u_i) . grad_i W_ij`` (Monaghan 1992)."""
+def density_split(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel):
+    """Fluid and boundary parts of the density sum, ``(sum over fluid j, sum over wall/slide j)``."""
+    rho_f = np.zeros(n_local)
+    rho_b = np.zeros(n_local)
+    for i in range(n_local):
+        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[k]
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            wij = m[j] * w(np.sqrt(x_ij * x_ij + y_ij * y_ij), h, kernel)
+            if kind[j] == 0:
+                rho_f[i] += wij
+            else:
+                rho_b[i] += wij
+    return rho_f, rho_b
+
+
+@nb.njit(cache=True)
+def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kernel):
+    """``div u_i = (1/rho_i) sum_j m_j (u_j - u_i) . grad_i W_ij`` over fluid ``j`` (Monaghan 1992).
+
+    Wall and slide neighbours are left out: their effect on the pressure is imposed by the
+    wall rows of the PPE (a Neumann condition), and counting the velocity jump at the wall in
+    the source as well would impose it twice.
+    """
     out = np.zeros(n_local)
     for i in range(n_local):
         s = 0.0
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            if j == i:
+            if j == i or kind[j] != 0:
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]

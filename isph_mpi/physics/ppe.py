@@ -9,94 +9,114 @@ discretised with the Laplacian of Cummins & Rudman (1999, eq. 42) / Shao & Lo (2
     div(grad p / rho)_i ~= sum_j m_j 8/(rho_i+rho_j)^2 (p_i - p_j) (x_ij . grad_i W_ij)/(r_ij^2 + eta^2)
 
 We assemble ``-div(grad p/rho)``: with ``b_ij = -m_j 8 (x_ij . grad_i W_ij) / ((rho_i+rho_j)^2 (r_ij^2+eta^2)) >= 0``
-row i reads ``sum_j b_ij (p_i - p_j) = -S_i``. With equal masses ``b_ij = b_ji``; free-surface
-rows are Dirichlet (identity) and their columns are moved to the right-hand side, so the matrix
-stays symmetric positive definite (CG + GAMG).
+row i reads ``sum_j b_ij (p_i - p_j) = -S_i``.
 
-Row kinds
----------
-* interior fluid: the source. ``-S_i`` is
-  - density-invariant (``DI``):  (rho*_i - rho0) / (rho0 dt^2)
-  - divergence-free (``DF``):   -div u*_i / dt
-  - blend: (1 - alpha) DF + alpha DI.
-* free-surface fluid: ``p_i = p_surface_i`` (Dirichlet).
-* wall/slide particles with a fluid neighbour ("active"): the same Laplacian applied to the
-  hydrostatic remainder ``p - rho0 (g - a_i) . x`` vanishes, i.e.
-  ``sum_j b_ij (p_i - p_j) = sum_j b_ij rho0 (g - a_i) . x_ij``. This imposes
-  ``dp/dn = rho0 (g - a) . n`` on the wall (DESIGN.md section 3) through the wall layers, in
-  symmetric form.
-* inactive wall particles: ``p_i = 0`` (identity row), never coupled to anything.
+Walls and slides (a Neumann condition, pairwise)
+------------------------------------------------
+Boundary particles are not unknowns. For a fluid particle ``i`` and a boundary particle ``j``
+with unit normal ``n_j`` (pointing into the fluid) the pair uses ``p_j = p_i - G_ij . x_ij``, a
+first-order extension of the fluid pressure into the wall (after the fixed-ghost / local
+mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradient
+
+    G_ij = rho0 [ ((u*_i - u_j) . n_j) / dt ] n_j  +  rho0 (g - a_j)_tangential
+
+Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
+(so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, DESIGN.md
+section 3); its tangential part is the hydrostatic estimate. The term ``b_ij G_ij . x_ij`` is
+known and moves to the right-hand side. The matrix couples fluid particles only,
+so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
+columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
+Boundary rows are identity rows with zero right-hand side (their pressure for output and
+forces comes from :func:`boundary_pressure`).
+
+First-moment correction
+-----------------------
+Under the free surface and next to walls the kernel is truncated and the Laplacian above is not
+zero for a linear pressure field: a hydrostatic column would come out with a kink below the
+surface (tens of Pa at dx = 2 cm). We subtract the first moment explicitly,
+``sum_j b_ij (p_i - p_j - x_ij . grad p_i)``, with the lagged gradient
+``grad p_i = rho_i (g - a_i)`` of the last step: the term ``(sum_j b_ij x_ij) . grad p_i`` goes to
+the right-hand side, vanishes for a full kernel and keeps the matrix symmetric.
+
+Sources (``-S_i``)
+------------------
+* ``density_invariant``: (rho*_i - rho0) / (rho0 dt^2), rho* at the predicted positions
+  (the textbook form; sensitive to the truncated kernel under the free surface).
+* ``divergence_free``:   -div u*_i / dt (fluid neighbours; the walls act through the Neumann pairs).
+* ``blend`` (default): divergence-free plus a density relaxation of compressed particles,
+  alpha max(rho^n_i - rho0, 0) / (rho0 dt^2), which removes the slow volume loss of the
+  divergence-free form and pushes back particles that approach a wall, without the spurious
+  suction of a truncated kernel under the free surface.
 """
 import numba as nb
 import numpy as np
 
-from .kernels import dw
+from .kernels import dw, w
 
 SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
 
 
 @nb.njit(cache=True)
-def ppe_rhs_source(rho, div_u, kind, n_local, rho0, dt, source, alpha):
+def ppe_rhs_source(rho_star, rho_n, div_u, kind, n_local, rho0, dt, source, alpha):
     """Negative PPE source ``-S_i`` for owned fluid particles (zero elsewhere)."""
     out = np.zeros(n_local)
     for i in range(n_local):
         if kind[i] != 0:
             continue
-        di = (rho[i] - rho0) / (rho0 * dt * dt)
         df = -div_u[i] / dt
         if source == 0:
-            out[i] = di
+            out[i] = (rho_star[i] - rho0) / (rho0 * dt * dt)
         elif source == 1:
             out[i] = df
         else:
-            out[i] = (1.0 - alpha) * df + alpha * di
+            out[i] = df + alpha * max(rho_n[i] - rho0, 0.0) / (rho0 * dt * dt)
     return out
 
 
-@nb.njit(cache=True)
-def active_walls(kind, nbr_ptr, nbr_idx, n_local):
-    """1 for owned wall/slide particles with a fluid neighbour, else 0; fluid gets 1."""
-    out = np.zeros(n_local, dtype=np.int8)
-    for i in range(n_local):
-        if kind[i] == 0:
-            out[i] = 1
-            continue
-        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            if kind[nbr_idx[k]] == 0:
-                out[i] = 1
-                break
-    return out
+@nb.njit(cache=True, inline="always")
+def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
+    """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair)."""
+    nx = normal[j, 0]
+    ny = normal[j, 1]
+    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
+    gn = g_minus_a[j, 0] * nx + g_minus_a[j, 1] * ny
+    gx = un * nx + (g_minus_a[j, 0] - gn * nx)
+    gy = un * ny + (g_minus_a[j, 1] - gn * ny)
+    return rho0 * (gx * x_ij + gy * y_ij)
 
 
 @nb.njit(cache=True)
-def assemble_ppe(x, m, rho, kind, fs, active, col, p_surface, neg_source, g_minus_a,
-                 nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
+                 grad_p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     Parameters
     ----------
-    x : (n, 2) positions (owned + halo); m, rho : (n,) mass and density (rho0 on walls).
-    kind, fs, active : (n,) int8 particle kind, free-surface flag, PPE-active flag.
+    x : (n, 2) positions (owned + halo); m, rho : (n,) mass and density.
+    kind, fs : (n,) int8 particle kind and free-surface flag.
     col : (n,) int64 global PETSc row of each particle (owned and halo).
     p_surface : (n,) Dirichlet pressure of free-surface particles.
     neg_source : (n_local,) ``-S_i`` for fluid rows.
-    g_minus_a : (n, 2) ``g - a`` of each wall particle (m/s^2).
+    g_minus_a : (n, 2) ``g - a_j`` of each boundary particle (m/s^2).
+    u_star : (n, 2) predicted fluid velocity and boundary velocity at the new time (m/s).
+    normal : (n, 2) unit normal of boundary particles, into the fluid.
+    dt : time step (s).
+    grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
+        first-moment correction of the Laplacian (see the module docstring).
 
     Returns
     -------
     indptr (n_local+1,), cols (nnz,), vals (nnz,), rhs (n_local,)
     """
     eta2 = (0.1 * h) ** 2
-    # upper bound on nnz: every neighbour
     indptr = np.zeros(n_local + 1, dtype=np.int64)
-    cols = np.empty(nbr_ptr[n_local], dtype=np.int64)
-    vals = np.empty(nbr_ptr[n_local])
+    cols = np.empty(nbr_ptr[n_local] + n_local, dtype=np.int64)
+    vals = np.empty(nbr_ptr[n_local] + n_local)
     rhs = np.zeros(n_local)
     nnz = 0
     for i in range(n_local):
         start = nnz
-        dirichlet = (kind[i] == 0 and fs[i] == 1) or active[i] == 0
-        if dirichlet:
+        if kind[i] != 0 or fs[i] == 1:
             cols[nnz] = col[i]
             vals[nnz] = 1.0
             nnz += 1
@@ -107,11 +127,12 @@ def assemble_ppe(x, m, rho, kind, fs, active, col, p_surface, neg_source, g_minu
         vals[nnz] = 0.0
         diag = nnz
         nnz += 1
-        r = 0.0
-        wall_row = kind[i] != 0
+        r = neg_source[i]
+        mx = 0.0
+        my = 0.0
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            if j == i or active[j] == 0:
+            if j == i:
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
@@ -121,18 +142,20 @@ def assemble_ppe(x, m, rho, kind, fs, active, col, p_surface, neg_source, g_minu
             b = -m[j] * 8.0 * r_ij * dw(r_ij, h, kernel) / (rr * rr * (r2_ij + eta2))
             if b == 0.0:
                 continue
+            mx += b * x_ij
+            my += b * y_ij
+            if kind[j] != 0:
+                # Neumann pair: b (p_i - p_j) is known
+                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
+                continue
             vals[diag] += b
-            if wall_row:
-                r += b * rho0 * (g_minus_a[i, 0] * x_ij + g_minus_a[i, 1] * y_ij)
-            if kind[j] == 0 and fs[j] == 1:
+            if fs[j] == 1:
                 r += b * p_surface[j]
             else:
                 cols[nnz] = col[j]
                 vals[nnz] = -b
                 nnz += 1
-        if not wall_row:
-            r += neg_source[i]
-        rhs[i] = r
+        rhs[i] = r + mx * grad_p_lag[i, 0] + my * grad_p_lag[i, 1]
         # insertion sort of the row by column id (PETSc's CSR preallocation wants sorted rows)
         for a in range(start + 1, nnz):
             c = cols[a]
@@ -149,13 +172,43 @@ def assemble_ppe(x, m, rho, kind, fs, active, col, p_surface, neg_source, g_minu
 
 
 @nb.njit(cache=True)
-def surface_pressure(normal, acc, fs, kind, n_local, rho0, depth):
-    """Dirichlet pressure of free-surface particles: ``max(0, -rho0 depth (g - a) . n)`` with ``g - a``
-    passed as ``acc`` (the particle's last net acceleration minus gravity, reversed sign), ``n`` the
-    outward normal and ``depth`` the distance of the particle below the kinematic surface (dx/2)."""
+def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+    """Pressure of owned boundary particles: the Shepard average over fluid neighbours of the
+    pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction); fluid entries are
+    returned unchanged."""
+    out = p[:n_local].copy()
+    for j in range(n_local):
+        if kind[j] == 0:
+            continue
+        s = 0.0
+        ws = 0.0
+        for k in range(nbr_ptr[j], nbr_ptr[j + 1]):
+            i = nbr_idx[k]
+            if kind[i] != 0:
+                continue
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            wij = w(np.sqrt(x_ij * x_ij + y_ij * y_ij), h, kernel)
+            s += wij * (p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt))
+            ws += wij
+        out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
+    return out
+
+
+@nb.njit(cache=True)
+def surface_pressure(normal, gravity, fs, kind, n_local, rho0, depth):
+    """Dirichlet pressure of free-surface particles.
+
+    A free-surface particle sits about ``depth = dx/2`` below the kinematic surface, so under an
+    upper surface (outward normal with an upward component) it carries ``rho0 |g| depth``, the
+    hydrostatic pressure of that layer; under a lower surface (an overturning jet) it carries 0.
+    The normal only decides upper or lower: its tilt is unreliable where the surface meets a wall.
+    With ``depth = 0`` this is the classic ``p = 0``.
+    """
     out = np.zeros(n_local)
+    g = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2)
     for i in range(n_local):
         if kind[i] == 0 and fs[i] == 1:
-            val = -rho0 * depth * (acc[i, 0] * normal[i, 0] + acc[i, 1] * normal[i, 1])
-            out[i] = max(0.0, val)
+            if normal[i, 0] * gravity[0] + normal[i, 1] * gravity[1] < 0.0:
+                out[i] = rho0 * g * depth
     return out

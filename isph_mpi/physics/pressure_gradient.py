@@ -10,13 +10,19 @@ import numba as nb
 import numpy as np
 
 from .kernels import dw
+from .ppe import neumann_dp
 
 GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1}
 
 
 @nb.njit(cache=True)
-def pressure_gradient(x, m, rho, p, L, nbr_ptr, nbr_idx, n_local, h, kernel, form):
-    """Pressure gradient (Pa/m) at the first ``n_local`` particles."""
+def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, h, kernel,
+                      rho0, form):
+    """Pressure gradient (Pa/m) at the first ``n_local`` particles.
+
+    A boundary neighbour ``j`` of fluid particle ``i`` carries the pressure of the Neumann pair
+    of :func:`isph_mpi.physics.ppe.neumann_dp`.
+    """
     out = np.zeros((n_local, 2))
     for i in range(n_local):
         gx = 0.0
@@ -31,10 +37,13 @@ def pressure_gradient(x, m, rho, p, L, nbr_ptr, nbr_idx, n_local, h, kernel, for
             if r_ij == 0.0:
                 continue
             f = dw(r_ij, h, kernel) / r_ij
+            p_j = p[j]
+            if kind[j] != 0:
+                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
             if form == 0:
-                c = m[j] / rho[j] * (p[j] - p[i]) * f
+                c = m[j] / rho[j] * (p_j - p[i]) * f
             else:
-                c = rho[i] * m[j] * (p[i] / (rho[i] * rho[i]) + p[j] / (rho[j] * rho[j])) * f
+                c = rho[i] * m[j] * (p[i] / (rho[i] * rho[i]) + p_j / (rho[j] * rho[j])) * f
             gx += c * x_ij
             gy += c * y_ij
         if form == 0:
