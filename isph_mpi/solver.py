@@ -119,8 +119,14 @@ class Simulation:
         self.nu = case.kinematic_viscosity_m2_s
         self.g = np.array(case.gravity_m_s2)
         self.radius = 2.0 * self.h
-        # halo reaches the support at r* after particles moved up to 0.3 h in the predictor
-        self.halo_width = 2.0 * self.h + 0.6 * self.h
+        # Particles migrate only when one has strayed more than `stray_margin` out of its slab
+        # (or every `migrate_every` steps): between migrations the owned set and its order are
+        # fixed, so the PPE preconditioner can be reused (see PPESolver). The halo reaches the
+        # kernel support at r* of particles that strayed and moved up to 0.3 h in the predictor.
+        self.stray_margin = 0.5 * self.h
+        self.migrate_every = 50
+        self.halo_width = 2.0 * self.h + 0.6 * self.h + self.stray_margin
+        self.steps_since_migration = 0
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -169,10 +175,20 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------------
     def _rebalance_and_migrate(self):
+        """Migrate (and recut if unbalanced) when needed; returns True if the owned set changed."""
         o = self.owned
+        lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
+        stray = float(np.max(np.maximum(lo - o.x[:, 0], o.x[:, 0] - hi), initial=-np.inf))
+        stray = self.comm.allreduce(stray, op=MPI.MAX)
+        first = self.step_count == 0
+        if not first and stray <= self.stray_margin and self.steps_since_migration < self.migrate_every:
+            self.steps_since_migration += 1
+            return False
         if self.size > 1 and imbalance(self.comm, o.n_local) > self.case.rebalance_threshold:
             self.cuts = balanced_cuts(self.comm, o.x[:, 0], self.x_range)
         o.replace(migrate(self.comm, self.cuts, o.x, o.arrays()))
+        self.steps_since_migration = 0
+        return True
 
     def step(self, dt):
         """Advance the owned particles by one step of ``dt`` seconds."""
@@ -182,7 +198,7 @@ class Simulation:
 
         # 1. migration
         with T("communication"):
-            self._rebalance_and_migrate()
+            reordered = self._rebalance_and_migrate()
         o = self.owned
         n = o.n_local
         fluid = o.kind == FLUID
@@ -252,7 +268,7 @@ class Simulation:
                 np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
                 rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
         with T("ppe_solve"):
-            p, its, reason = self.solver.solve(n, indptr, cols, vals, rhs, o.p)
+            p, its, reason = self.solver.solve(n, indptr, cols, vals, rhs, o.p, same_ordering=not reordered)
         self.ppe_iterations.append(its)
         if reason < 0:
             raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
@@ -330,9 +346,12 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------------
     def fluid_volume(self):
+        """Fluid volume (m^2 per unit width) ``sum m_i / rho_i`` with the kernel-sum density of
+        interior particles and rho0 for free-surface ones (whose kernel sum is truncated)."""
         o = self.owned
         fl = o.kind == FLUID
-        return self.comm.allreduce(float(np.sum(o.m[fl] / o.rho[fl])))
+        rho = np.where(o.fs[fl] == 1, self.rho0, o.rho[fl])
+        return self.comm.allreduce(float(np.sum(o.m[fl] / rho)))
 
     def total_mass(self):
         o = self.owned

@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = Path(os.environ.get("ISPH_DATA", ROOT.parent / "shared" / "data"))
+# experimental data: a copy of ../shared/data (what the tests need) lives in tests/data
+DATA = Path(os.environ.get("ISPH_DATA", ROOT / "tests" / "data"))
 
 
 def _world():

@@ -1,0 +1,123 @@
+"""Benchmark: the dam break at ~20k and ~100k particles on the ranks this was started with.
+
+    mpirun -n 2 python -m isph_mpi bench [--sizes 20000 100000] [--steps 40] [--json FILE] [PETSc options]
+
+For each size it runs ``--warmup`` steps (JIT, first GAMG set-up), then ``--steps`` timed steps
+of the dam break from rest, and prints per-phase times, PPE iterations, particle-steps per second
+and the memory per rank above the start-up baseline (RSS after imports and JIT, before the
+particles exist). Figures also go to a JSON file (default ``bench_results/bench_<ranks>ranks.json``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+
+def _rss():
+    from .run import current_rss_bytes
+
+    return current_rss_bytes()
+
+
+def main(argv=None):
+    from .cli import _split_petsc
+
+    ours, petsc_args = _split_petsc(list(sys.argv[1:] if argv is None else argv))
+    p = argparse.ArgumentParser(prog="python -m isph_mpi bench", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000], help="target particle counts")
+    p.add_argument("--steps", type=int, default=40, help="timed steps per size")
+    p.add_argument("--warmup", type=int, default=5, help="untimed steps before timing")
+    p.add_argument("--json", help="output JSON file")
+    p.add_argument("--case", default=str(Path(__file__).resolve().parent.parent / "runs" / "dambreak.toml"))
+    args = p.parse_args(ours)
+
+    import petsc4py
+
+    petsc4py.init([sys.argv[0]] + petsc_args)
+    import numpy as np
+    from mpi4py import MPI
+
+    from .case import load_case
+    from .run import peak_rss_bytes
+    from .solver import Simulation
+
+    comm = MPI.COMM_WORLD
+    rank, size = comm.Get_rank(), comm.Get_size()
+    base_case = load_case(args.case)
+    # JIT warm-up on the coarse case so that compilation is not in the baseline or the timings
+    warm = base_case.with_overrides(spacing_m=base_case.spacing_m * 2)
+    sim = Simulation(warm, comm)
+    sim.initialise()
+    for _ in range(2):
+        sim.step(sim.next_dt())
+    del sim
+    results = []
+    for target in args.sizes:
+        a = base_case.water[0].box_m[1] - base_case.water[0].box_m[0]
+        hgt = base_case.water[0].box_m[3] - base_case.water[0].box_m[2]
+        # fluid ~ a*hgt/dx^2, walls ~ 3 layers along the tank perimeter: solve for dx
+        perim = 2 * 0.45 + 0.584
+        dx = (3 * perim + math.sqrt(9 * perim ** 2 + 4 * target * a * hgt)) / (2 * target)
+        case = base_case.with_overrides(spacing_m=dx)
+        comm.Barrier()
+        baseline = _rss()
+        sim = Simulation(case, comm)
+        sim.initialise()
+        n_fluid, n_total = sim.global_counts()
+        for _ in range(args.warmup):
+            sim.step(sim.next_dt())
+        sim.timers.seconds.clear()
+        sim.ppe_iterations.clear()
+        comm.Barrier()
+        t0 = time.perf_counter()
+        for _ in range(args.steps):
+            sim.step(sim.next_dt())
+        comm.Barrier()
+        elapsed = time.perf_counter() - t0
+        phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}
+        n_local_max = comm.allreduce(sim.owned.n_local, op=MPI.MAX)
+        above = peak_rss_bytes() - baseline
+        above_max = comm.allreduce(above, op=MPI.MAX)
+        per_particle = comm.allreduce(above / max(sim.owned.n_local, 1), op=MPI.MAX)
+        res = {
+            "target_particles": target,
+            "n_particles": n_total,
+            "n_fluid": n_fluid,
+            "spacing_m": dx,
+            "n_ranks": size,
+            "steps": args.steps,
+            "seconds": elapsed,
+            "seconds_per_step": elapsed / args.steps,
+            "particle_steps_per_second": n_total * args.steps / elapsed,
+            "cost_per_particle_step_us": 1e6 * elapsed / (n_total * args.steps),
+            "phase_seconds": phases,
+            "ppe_solve_fraction": phases.get("ppe_solve", 0.0) / elapsed,
+            "ppe_iterations_mean": float(np.mean(sim.ppe_iterations)),
+            "max_particles_per_rank": n_local_max,
+            "memory_above_baseline_bytes_max_rank": above_max,
+            "memory_above_baseline_bytes_per_particle_max_rank": per_particle,
+            "ksp": "/".join(sim.solver.view()),
+        }
+        results.append(res)
+        if rank == 0:
+            print(f"\n== dam break, {n_total} particles ({n_fluid} fluid), dx = {dx * 1e3:.3f} mm, {size} rank(s), "
+                  f"{args.steps} steps, KSP {res['ksp']}")
+            print(f"   {res['particle_steps_per_second']:.3g} particle-steps/s, {res['seconds_per_step'] * 1e3:.1f} ms/step, "
+                  f"{res['cost_per_particle_step_us']:.2f} us per particle-step")
+            print(f"   PPE: {res['ppe_iterations_mean']:.1f} iterations, {100 * res['ppe_solve_fraction']:.0f} % of the step")
+            print("   phases (s, slowest rank): " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items()))
+            print(f"   memory above baseline: {above_max / 2**20:.1f} MiB on the fullest rank, "
+                  f"{per_particle:.0f} B per owned particle")
+        del sim
+    if rank == 0:
+        out = Path(args.json or f"bench_results/bench_{size}ranks.json")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        import os
+
+        out.write_text(json.dumps({"cores": os.cpu_count(), "results": results}, indent=2) + "\n")
+        print(f"\nwritten {out}")
+    return 0

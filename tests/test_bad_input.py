@@ -1,0 +1,84 @@
+"""Bad input is refused before any allocation: one line naming the key, exit status 2, nothing written."""
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+BASE = (ROOT / "runs" / "dambreak.toml").read_text()
+
+
+def _edit(old, new):
+    assert old in BASE, old
+    return BASE.replace(old, new, 1)
+
+
+# (id, case text, a key or object the message must name)
+BAD = [
+    ("unknown_key", _edit("cfl = 0.2", "cfl = 0.2\ncfll = 0.3"), "time.cfll"),
+    ("unknown_section", BASE + "\n[solverr]\nx = 1\n", "solverr"),
+    ("missing_required", _edit("spacing_m = 0.00365          # a/40", ""), "particles.spacing_m"),
+    ("missing_section", re.sub(r"\[domain\]\nbox_m = .*\n", "", BASE), "domain"),
+    ("wrong_type_string", _edit("end_s = 0.4", 'end_s = "0.4"'), "time.end_s"),
+    ("wrong_type_bool", _edit("h_factor = 1.3", "h_factor = true"), "particles.h_factor"),
+    ("negative_spacing", _edit("spacing_m = 0.00365", "spacing_m = -0.00365"), "particles.spacing_m"),
+    ("zero_depth", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 0.0]"), "water[0].box_m"),
+    ("end_before_start", _edit("end_s = 0.4", "end_s = 0.4\nstart_s = 0.5"), "time.end_s"),
+    ("negative_density", _edit("density_kg_m3 = 1000.0", "density_kg_m3 = -1000.0"), "fluid.density_kg_m3"),
+    ("bad_kernel", _edit('kernel = "cubic_spline"', 'kernel = "gaussian"'), "particles.kernel"),
+    ("bad_source", _edit('ppe_source = "blend"', 'ppe_source = "magic"'), "solver.ppe_source"),
+    ("water_outside_domain", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 0.9]"), "water"),
+    ("not_toml", "this is [not toml", "not valid TOML"),
+    ("output_time_after_end", _edit("output_interval_s = 0.02", "output_interval_s = 0.02\noutput_times_s = [0.5]"),
+     "time.output_times_s"),
+    ("huge_spacing", _edit("spacing_m = 0.00365", "spacing_m = 0.5"), "particles.spacing_m"),
+    ("cfl_out_of_range", _edit("cfl = 0.2", "cfl = 2.0"), "time.cfl"),
+    ("wall_point_not_pair", _edit("[0.0, 0.45], [0.0, 0.0]", "[0.0, 0.45], [0.0]"), "walls[0].points_m"),
+]
+
+
+def _run(args, cwd):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "isph_mpi", *args], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=120)
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("name,text,key", BAD, ids=[b[0] for b in BAD])
+def test_bad_case_refused(tmp_path, name, text, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    r = _run([str(path), "--out", str(out)], tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr  # one line, no traceback
+    assert key in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.serial
+def test_missing_case_file(tmp_path):
+    r = _run([str(tmp_path / "nope.toml")], tmp_path)
+    assert r.returncode == 2 and "not found" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.serial
+def test_existing_output_is_not_overwritten(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text("earlier results")
+    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(out)], tmp_path)
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert (out / "summary.json").read_text() == "earlier results"
+
+
+@pytest.mark.serial
+def test_bad_override_refused(tmp_path):
+    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(tmp_path / "o"), "--spacing", "-1"], tmp_path)
+    assert r.returncode == 2 and "--spacing" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,83 @@
+"""Dam break (Koshizuka & Oka 1996 geometry), surge front against Martin & Moyce (1952), and
+the same run on 1 and on 2 ranks."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from conftest import DATA
+from helpers import case, gather_by_gid, run_to
+from isph_mpi.solver import FLUID, Simulation
+
+A = 0.146
+G = 9.81
+REF = DATA / "dam_break_2d_3d_reference"
+
+
+def front(comm, sim):
+    o = sim.owned
+    xf = o.x[o.kind == FLUID, 0]
+    return (comm.allreduce(float(xf.max()) if len(xf) else -np.inf, op=MPI.MAX) + 0.5 * sim.dx) / A
+
+
+@pytest.fixture(scope="module")
+def surge():
+    comm = MPI.COMM_WORLD
+    sim = Simulation(case("dambreak"), comm)
+    sim.initialise()
+    n0 = sim.global_counts()
+    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    series = []
+    t_end = 2.5 / np.sqrt(2 * G / A)
+    run_to(sim, t_end, on_step=lambda s: series.append((s.t * np.sqrt(2 * G / A), front(comm, s))))
+    return dict(sim=sim, series=np.array(series), n0=n0, mass0=mass0, vol0=vol0)
+
+
+def test_surge_front_against_experiment_and_mps(surge):
+    """Front x/a against T = t sqrt(2g/a) up to T = 2.5.
+
+    An inviscid model runs ahead of Martin & Moyce's measured front (the gate and the floor
+    slow the experiment; the MPS computation of Koshizuka & Oka 1996 is as fast as ours): we
+    require 15 % against the experiment and 5 % against the MPS computation, from T = 0.8 on.
+    """
+    T, Z = surge["series"].T
+    mm = np.loadtxt(REF / "martin_moyce_1952_n2eq2_a2.25in.txt")
+    mps = np.loadtxt(REF / "koshizuka_oka_1996_mps_computed.txt")
+    sel = mm[(mm[:, 0] >= 0.8) & (mm[:, 0] <= 2.5)]
+    model = np.interp(sel[:, 0], T, Z)
+    err_mm = np.abs(model - sel[:, 1]) / sel[:, 1]
+    sel2 = mps[(mps[:, 0] >= 0.8) & (mps[:, 0] <= 2.5)]
+    err_mps = np.abs(np.interp(sel2[:, 0], T, Z) - sel2[:, 1]) / sel2[:, 1]
+    print(f"front error: Martin & Moyce max {100 * err_mm.max():.1f} %, MPS max {100 * err_mps.max():.1f} %")
+    assert err_mm.max() < 0.15
+    assert err_mps.max() < 0.05
+    assert np.all(np.diff(Z) >= -1e-3)  # the front never runs back
+
+
+def test_conservation_during_surge(surge):
+    sim = surge["sim"]
+    assert sim.global_counts() == surge["n0"]
+    assert sim.total_mass() == pytest.approx(surge["mass0"], rel=1e-14)
+    assert abs(sim.fluid_volume() / surge["vol0"] - 1) < 0.005
+
+
+def test_one_and_two_ranks_agree():
+    """The first 0.1 s with a tight PPE tolerance: positions on the world communicator (1 or 2
+    ranks) and on one rank agree within 1e-6 m. Every rank runs the 1-rank reference on its own."""
+    world = MPI.COMM_WORLD
+    tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}
+
+    def run(comm):
+        c = case("dambreak", end_s=0.1)
+        c.petsc_options = tight
+        sim = Simulation(c, comm)
+        sim.initialise()
+        run_to(sim, 0.1)
+        return gather_by_gid(comm, sim), sim.step_count
+
+    ref, n_ref = run(MPI.COMM_SELF)
+    par, n_par = run(world)
+    assert n_ref == n_par
+    assert np.array_equal(ref["gid"], par["gid"])
+    dev = float(np.max(np.abs(ref["x"] - par["x"])))
+    dev = world.allreduce(dev, op=MPI.MAX)
+    assert dev < 1e-6, f"largest position difference {dev:.3g} m"

@@ -1,0 +1,59 @@
+"""Hydrostatic tank, 1 m of water in a 1 m wide tank at dx = 2 cm, 2 s (DESIGN.md section 6.1)."""
+import numpy as np
+import pytest
+
+from helpers import case, gather_by_gid, run_to
+from isph_mpi.solver import FLUID, Simulation
+
+RHO0, G, H = 1000.0, 9.81, 1.0
+
+
+@pytest.fixture(scope="module")
+def tank():
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    sim = Simulation(case("hydrostatic"), comm)
+    sim.initialise()
+    start = gather_by_gid(comm, sim)
+    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    speeds = []
+    run_to(sim, 2.0, on_step=lambda s: speeds.append(
+        comm.allreduce(float(np.max(np.hypot(*s.owned.v[s.owned.kind == FLUID].T))), op=MPI.MAX)))
+    end = gather_by_gid(comm, sim)
+    return dict(sim=sim, start=start, end=end, mass0=mass0, vol0=vol0, speeds=np.array(speeds))
+
+
+def test_pressure_is_hydrostatic(tank):
+    e = tank["end"]
+    fl = e["kind"] == FLUID
+    err = e["p"][fl] - RHO0 * G * (H - e["x"][fl, 1])
+    rms = np.sqrt(np.mean(err ** 2))
+    assert rms < 0.01 * RHO0 * G * H, f"RMS pressure error {rms:.2f} Pa"
+
+
+def test_particles_stay_at_rest(tank):
+    assert tank["speeds"].max() < 0.01, f"largest speed {tank['speeds'].max():.3g} m/s"
+
+
+def test_free_surface_flat(tank):
+    e = tank["end"]
+    dx = tank["sim"].dx
+    top = (e["kind"] == FLUID) & (e["fs"] == 1) & (e["x"][:, 1] > 0.5)
+    assert top.sum() >= 45  # the whole top row is detected
+    level = e["x"][top, 1] + 0.5 * dx  # a surface particle sits dx/2 below the surface
+    assert np.all(np.abs(level - H) < 0.5 * dx), (level.min(), level.max())
+
+
+def test_no_particle_inside_a_wall(tank):
+    e = tank["end"]
+    x = e["x"][e["kind"] == FLUID]
+    assert np.all((x[:, 0] > 0.0) & (x[:, 0] < 1.0) & (x[:, 1] > 0.0))
+
+
+def test_conservation(tank):
+    s, e = tank["start"], tank["end"]
+    sim = tank["sim"]
+    assert np.array_equal(s["gid"], e["gid"]) and np.array_equal(s["kind"], e["kind"])
+    assert sim.total_mass() == pytest.approx(tank["mass0"], rel=1e-14)
+    assert abs(sim.fluid_volume() / tank["vol0"] - 1) < 0.005

@@ -1,0 +1,116 @@
+"""PPE assembly against the formula, symmetry, and a manufactured solution through PETSc."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of
+from isph_mpi.physics.kernels import CUBIC_SPLINE, dw, lattice_kernel_sum
+from isph_mpi.physics.neighbours import build_neighbour_lists
+from isph_mpi.physics.ppe import assemble_ppe
+
+RHO0 = 1000.0
+
+
+def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=None, normal=None, dt=1e-3):
+    n = len(x)
+    ptr, idx = build_neighbour_lists(x, n, n, 2 * h)
+    g_minus_a = np.tile([0.0, -9.81], (n, 1))
+    return assemble_ppe(x, np.full(n, m), np.full(n, RHO0), kind, fs, np.arange(n, dtype=np.int64), p_surf,
+                        neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
+                        np.zeros((n, 2)) if normal is None else normal, dt,
+                        np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, ptr, idx, n, h, CUBIC_SPLINE, RHO0)
+
+
+def test_three_particle_matrix_by_hand():
+    """Particles 0-1-2 on a line 1 cm apart, h = 1.2 cm; particle 2 is a free-surface particle."""
+    h, m = 0.012, 0.1
+    x = np.array([[0.0, 0.0], [0.01, 0.0], [0.02, 0.0]])
+    kind = np.zeros(3, np.int8)
+    fs = np.array([0, 0, 1], np.int8)
+    p_surf = np.array([0.0, 0.0, 50.0])
+    src = np.array([1.0, 2.0, 0.0])
+    indptr, cols, vals, rhs = _assemble_all(x, kind, fs, p_surf, src, h, m)
+    A = np.zeros((3, 3))
+    for i in range(3):
+        A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]
+    eta2 = (0.1 * h) ** 2
+
+    def b(r):  # -m 8/(2 rho0)^2 r W'(r) / (r^2 + eta^2)
+        return -m * 8.0 / (2 * RHO0) ** 2 * r * dw(r, h, CUBIC_SPLINE) / (r * r + eta2)
+
+    b1, b2 = b(0.01), b(0.02)
+    expected = np.array([[b1 + b2, -b1, 0.0],     # column 2 is Dirichlet: moved to the rhs
+                         [-b1, 2 * b1, 0.0],
+                         [0.0, 0.0, 1.0]])
+    assert np.allclose(A, expected, rtol=1e-12, atol=0)
+    assert np.allclose(rhs, [1.0 + b2 * 50.0, 2.0 + b1 * 50.0, 50.0], rtol=1e-12)
+    assert b1 > 0 and b2 > 0
+
+
+def _tank(dx=0.02, nx=12, ny=10, layers=3):
+    """A fluid block on a lattice with wall layers below and at both sides."""
+    pts, kind = [], []
+    for i in range(-layers, nx + layers):
+        for j in range(-layers, ny):
+            wall = i < 0 or i >= nx or j < 0
+            pts.append(((i + 0.5) * dx, (j + 0.5) * dx))
+            kind.append(1 if wall else 0)
+    return np.array(pts), np.array(kind, np.int8)
+
+
+def test_matrix_symmetric_with_walls_and_surface():
+    dx = 0.02
+    h = 1.3 * dx
+    x, kind = _tank(dx)
+    rng = np.random.default_rng(0)
+    x = x + np.where(kind[:, None] == 0, rng.normal(0, 0.1 * dx, x.shape), 0.0)
+    fs = ((kind == 0) & (x[:, 1] > 0.18)).astype(np.int8)
+    m = RHO0 / lattice_kernel_sum(dx, h, CUBIC_SPLINE)
+    n = len(x)
+    indptr, cols, vals, rhs = _assemble_all(x, kind, fs, np.zeros(n), np.zeros(n), h, m)
+    A = np.zeros((n, n))
+    for i in range(n):
+        A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]
+    assert np.allclose(A, A.T, atol=1e-12 * np.abs(A).max())
+    assert np.all(np.linalg.eigvalsh(A) > 0)  # SPD: CG applies
+
+
+def test_manufactured_solution_distributed(comm):
+    """p = p0 (1 + x^2 + y^2) on a lattice, Dirichlet on the outer rows, -lap p/rho0 as source:
+    the global PETSc solve on any number of ranks recovers p to the discretisation error."""
+    from isph_mpi.parallel.ppe_solver import PPESolver
+
+    dx = 0.01
+    h = 1.3 * dx
+    nx, ny = 60, 30
+    gx, gy = np.meshgrid((np.arange(nx) + 0.5) * dx, (np.arange(ny) + 0.5) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    p0 = 1000.0
+    exact = p0 * (1 + x[:, 0] ** 2 + x[:, 1] ** 2)
+    border = (gx.ravel() < 3 * dx) | (gx.ravel() > (nx - 3) * dx) | (gy.ravel() < 3 * dx) | (gy.ravel() > (ny - 3) * dx)
+    cuts = balanced_cuts(comm, x[:, 0] if comm.Get_rank() == 0 else x[:0, 0], (0.0, nx * dx))
+    mine = owner_of(cuts, x[:, 0]) == comm.Get_rank()
+    xo = x[mine]
+    n = len(xo)
+    row_start = comm.exscan(n) or 0
+    col = row_start + np.arange(n, dtype=np.int64)
+    fs = border[mine].astype(np.int8)
+    halo = Halo(comm, cuts, xo, 2.2 * h)
+    hx, hfs, hcol, hex_ = halo.exchange([xo, fs, col, exact[mine]])
+    x_all = np.concatenate([xo, hx])
+    n_all = len(x_all)
+    ptr, idx = build_neighbour_lists(x_all, n, n_all, 2 * h)
+    m = RHO0 / lattice_kernel_sum(dx, h, CUBIC_SPLINE)
+    neg_src = np.full(n, -4.0 * p0 / RHO0)  # -div(grad p / rho0)
+    z = np.zeros((n_all, 2))
+    indptr, cols, vals, rhs = assemble_ppe(
+        x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
+        np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
+        ptr, idx, n, h, CUBIC_SPLINE, RHO0)
+    solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
+    p, its, reason = solver.solve(n, indptr, cols, vals, rhs, np.zeros(n))
+    assert reason > 0
+    err = comm.allreduce(float(np.max(np.abs(p - exact[mine]) / p0)), op=MPI.MAX)
+    # the Laplacian is exact up to the eta^2 regularisation and the lattice moments: ~1 %
+    variation = (exact.max() - exact.min()) / p0
+    assert err < 0.03 * variation, err
