@@ -152,11 +152,12 @@ class Simulation:
             # cuts from the (identical on every rank) global set; then keep our slab only
             cuts = balanced_cuts(MPI.COMM_SELF, x[:, 0], self.x_range) if self.size == 1 else None
             if self.size > 1:
-                xs = np.sort(x[:, 0])
+                order = np.argsort(x[:, 0], kind="stable")
+                cum = np.cumsum(self.work(kind)[order])
                 cuts = np.empty(self.size + 1)
                 cuts[0], cuts[-1] = -np.inf, np.inf
                 for r in range(1, self.size):
-                    cuts[r] = xs[(n * r) // self.size]
+                    cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
             self.cuts = cuts
             from .parallel.decomposition import owner_of
 
@@ -174,6 +175,12 @@ class Simulation:
         return (self.comm.allreduce(int(np.sum(o.kind == FLUID))), self.comm.allreduce(o.n_local))
 
     # ---------------------------------------------------------------------------------------
+    @staticmethod
+    def work(kind):
+        """Relative cost of a particle for load balance: boundary particles skip the viscous
+        term, have no PPE row and no shifting (measured: about a quarter of a fluid particle)."""
+        return np.where(kind == FLUID, 1.0, 0.25)
+
     def _rebalance_and_migrate(self):
         """Migrate (and recut if unbalanced) when needed; returns True if the owned set changed."""
         o = self.owned
@@ -184,8 +191,9 @@ class Simulation:
         if not first and stray <= self.stray_margin and self.steps_since_migration < self.migrate_every:
             self.steps_since_migration += 1
             return False
-        if self.size > 1 and imbalance(self.comm, o.n_local) > self.case.rebalance_threshold:
-            self.cuts = balanced_cuts(self.comm, o.x[:, 0], self.x_range)
+        work = self.work(o.kind)
+        if self.size > 1 and imbalance(self.comm, float(work.sum())) > self.case.rebalance_threshold:
+            self.cuts = balanced_cuts(self.comm, o.x[:, 0], self.x_range, weights=work)
         o.replace(migrate(self.comm, self.cuts, o.x, o.arrays()))
         self.steps_since_migration = 0
         return True
@@ -249,8 +257,10 @@ class Simulation:
             rho[~fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
             p_surf = surface_pressure(normal, self.g, fs, o.kind, n, rho0, depth)
-            row_start = self.comm.exscan(n) or 0
-            col = row_start + np.arange(n, dtype=np.int64)
+            n_rows = int(fluid.sum())
+            row_start = self.comm.exscan(n_rows) or 0
+            col = np.full(n, -1, dtype=np.int64)
+            col[fluid] = row_start + np.arange(n_rows, dtype=np.int64)
         with T("communication"):
             hfs, hcol, hps = halo.exchange([fs, col, p_surf])
         # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
@@ -262,13 +272,17 @@ class Simulation:
         with T("ppe_assembly"):
             div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
                 if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, rho_n, div_u, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source], c.blend_alpha)
+            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source],
+                                     c.blend_alpha)
             indptr, cols, vals, rhs = assemble_ppe(
                 xs_all, m_all, rho_c, kind_all, np.concatenate([fs, hfs]),
                 np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
                 rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
         with T("ppe_solve"):
-            p, its, reason = self.solver.solve(n, indptr, cols, vals, rhs, o.p, same_ordering=not reordered)
+            p_fluid, its, reason = self.solver.solve(n_rows, indptr, cols, vals, rhs, o.p[fluid],
+                                                     same_ordering=not reordered)
+            p = np.zeros(n)
+            p[fluid] = p_fluid
         self.ppe_iterations.append(its)
         if reason < 0:
             raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
@@ -346,12 +360,33 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------------
     def fluid_volume(self):
-        """Fluid volume (m^2 per unit width) ``sum m_i / rho_i`` with the kernel-sum density of
-        interior particles and rho0 for free-surface ones (whose kernel sum is truncated)."""
+        """Fluid volume (m^2 per unit width): the area where the fluid indicator is at least 1/2,
+        on a raster of spacing dx/4 (each rank rasters its own slab with its halo)."""
+        from .physics.indicator import fluid_indicator
+
         o = self.owned
-        fl = o.kind == FLUID
-        rho = np.where(o.fs[fl] == 1, self.rho0, o.rho[fl])
-        return self.comm.allreduce(float(np.sum(o.m[fl] / rho)))
+        halo = Halo(self.comm, self.cuts, o.x, 2.0 * self.h)
+        hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
+        x_all = np.concatenate([o.x, hx])
+        m_all = np.concatenate([o.m, hm])
+        k_all = np.concatenate([o.kind, hk])
+        fl = k_all == FLUID
+        area = 0.0
+        if fl.any():
+            step = 0.25 * self.dx
+            x0 = self.case.domain_box_m[0]
+            lo = max(self.cuts[self.rank], x_all[fl, 0].min() - 2 * self.h)
+            hi = min(self.cuts[self.rank + 1], x_all[fl, 0].max() + 2 * self.h)
+            i0 = int(np.ceil((lo - x0) / step - 0.5))
+            i1 = int(np.ceil((hi - x0) / step - 0.5))
+            gx = x0 + (np.arange(i0, max(i1, i0)) + 0.5) * step
+            y_lo = x_all[fl, 1].min() - 2 * self.h
+            gy = y_lo + (np.arange(int((x_all[fl, 1].max() + 2 * self.h - y_lo) / step) + 1) + 0.5) * step
+            if len(gx):
+                pts = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+                c = fluid_indicator(pts, x_all, m_all, k_all, len(x_all), self.h, self.kernel, self.rho0)
+                area = float(np.sum(c >= 0.5)) * step * step
+        return self.comm.allreduce(area)
 
     def total_mass(self):
         o = self.owned

@@ -15,7 +15,9 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
     n = len(x)
     ptr, idx = build_neighbour_lists(x, n, n, 2 * h)
     g_minus_a = np.tile([0.0, -9.81], (n, 1))
-    return assemble_ppe(x, np.full(n, m), np.full(n, RHO0), kind, fs, np.arange(n, dtype=np.int64), p_surf,
+    col = np.full(n, -1, dtype=np.int64)
+    col[kind == 0] = np.arange(int(np.sum(kind == 0)))
+    return assemble_ppe(x, np.full(n, m), np.full(n, RHO0), kind, fs, col, p_surf,
                         neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
                         np.zeros((n, 2)) if normal is None else normal, dt,
                         np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, ptr, idx, n, h, CUBIC_SPLINE, RHO0)
@@ -68,6 +70,8 @@ def test_matrix_symmetric_with_walls_and_surface():
     m = RHO0 / lattice_kernel_sum(dx, h, CUBIC_SPLINE)
     n = len(x)
     indptr, cols, vals, rhs = _assemble_all(x, kind, fs, np.zeros(n), np.zeros(n), h, m)
+    n = int(np.sum(kind == 0))  # one row per fluid particle; walls are not unknowns
+    assert len(indptr) == n + 1
     A = np.zeros((n, n))
     for i in range(n):
         A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]

@@ -26,8 +26,8 @@ section 3); its tangential part is the hydrostatic estimate. The term ``b_ij G_i
 known and moves to the right-hand side. The matrix couples fluid particles only,
 so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
 columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
-Boundary rows are identity rows with zero right-hand side (their pressure for output and
-forces comes from :func:`boundary_pressure`).
+Boundary particles have no rows (their pressure for output and forces comes from
+:func:`boundary_pressure`).
 
 First-moment correction
 -----------------------
@@ -43,10 +43,11 @@ Sources (``-S_i``)
 * ``density_invariant``: (rho*_i - rho0) / (rho0 dt^2), rho* at the predicted positions
   (the textbook form; sensitive to the truncated kernel under the free surface).
 * ``divergence_free``:   -div u*_i / dt (fluid neighbours; the walls act through the Neumann pairs).
-* ``blend`` (default): divergence-free plus a density relaxation of compressed particles,
-  alpha max(rho^n_i - rho0, 0) / (rho0 dt^2), which removes the slow volume loss of the
-  divergence-free form and pushes back particles that approach a wall, without the spurious
-  suction of a truncated kernel under the free surface.
+* ``blend`` (default): divergence-free plus a density relaxation
+  alpha (rho^n_i - rho0) / (rho0 dt^2) (Khayyer & Gotoh 2011 style error compensation), which
+  removes the slow volume drift of the divergence-free form and pushes back particles that
+  approach a wall. Under the free surface (truncated kernel, div r < 1.85) only compression is
+  relaxed: a truncated kernel reads low without any expansion and would cause suction.
 """
 import numba as nb
 import numpy as np
@@ -57,8 +58,13 @@ SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
 
 
 @nb.njit(cache=True)
-def ppe_rhs_source(rho_star, rho_n, div_u, kind, n_local, rho0, dt, source, alpha):
-    """Negative PPE source ``-S_i`` for owned fluid particles (zero elsewhere)."""
+def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, n_local, rho0, dt, source, alpha):
+    """Negative PPE source ``-S_i`` for owned fluid particles (zero elsewhere).
+
+    In the blend, the density relaxation acts both ways on particles with a full kernel
+    (``div r > 1.85``) and only on compression near the free surface, where a truncated kernel
+    reads low without any expansion.
+    """
     out = np.zeros(n_local)
     for i in range(n_local):
         if kind[i] != 0:
@@ -69,7 +75,10 @@ def ppe_rhs_source(rho_star, rho_n, div_u, kind, n_local, rho0, dt, source, alph
         elif source == 1:
             out[i] = df
         else:
-            out[i] = df + alpha * max(rho_n[i] - rho0, 0.0) / (rho0 * dt * dt)
+            err = rho_n[i] - rho0
+            if div_r[i] < 1.85:
+                err = max(err, 0.0)
+            out[i] = df + alpha * err / (rho0 * dt * dt)
     return out
 
 
@@ -90,11 +99,13 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                  grad_p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
+    One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
+
     Parameters
     ----------
     x : (n, 2) positions (owned + halo); m, rho : (n,) mass and density.
     kind, fs : (n,) int8 particle kind and free-surface flag.
-    col : (n,) int64 global PETSc row of each particle (owned and halo).
+    col : (n,) int64 global PETSc row of each fluid particle (owned and halo), -1 for boundaries.
     p_surface : (n,) Dirichlet pressure of free-surface particles.
     neg_source : (n_local,) ``-S_i`` for fluid rows.
     g_minus_a : (n, 2) ``g - a_j`` of each boundary particle (m/s^2).
@@ -106,22 +117,30 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
     Returns
     -------
-    indptr (n_local+1,), cols (nnz,), vals (nnz,), rhs (n_local,)
+    indptr (n_rows+1,), cols (nnz,), vals (nnz,), rhs (n_rows,) with n_rows the owned fluid count
     """
     eta2 = (0.1 * h) ** 2
-    indptr = np.zeros(n_local + 1, dtype=np.int64)
+    n_rows = 0
+    for i in range(n_local):
+        if kind[i] == 0:
+            n_rows += 1
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
     cols = np.empty(nbr_ptr[n_local] + n_local, dtype=np.int64)
     vals = np.empty(nbr_ptr[n_local] + n_local)
-    rhs = np.zeros(n_local)
+    rhs = np.zeros(n_rows)
     nnz = 0
+    row = -1
     for i in range(n_local):
+        if kind[i] != 0:
+            continue  # boundary particles are not unknowns
+        row += 1
         start = nnz
-        if kind[i] != 0 or fs[i] == 1:
+        if fs[i] == 1:
             cols[nnz] = col[i]
             vals[nnz] = 1.0
             nnz += 1
-            rhs[i] = p_surface[i] if kind[i] == 0 else 0.0
-            indptr[i + 1] = nnz
+            rhs[row] = p_surface[i]
+            indptr[row + 1] = nnz
             continue
         cols[nnz] = col[i]
         vals[nnz] = 0.0
@@ -155,7 +174,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                 cols[nnz] = col[j]
                 vals[nnz] = -b
                 nnz += 1
-        rhs[i] = r + mx * grad_p_lag[i, 0] + my * grad_p_lag[i, 1]
+        rhs[row] = r + mx * grad_p_lag[i, 0] + my * grad_p_lag[i, 1]
         # insertion sort of the row by column id (PETSc's CSR preallocation wants sorted rows)
         for a in range(start + 1, nnz):
             c = cols[a]
@@ -167,7 +186,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                 b2 -= 1
             cols[b2 + 1] = c
             vals[b2 + 1] = v
-        indptr[i + 1] = nnz
+        indptr[row + 1] = nnz
     return indptr, cols[:nnz].copy(), vals[:nnz].copy(), rhs
 
 
@@ -200,15 +219,16 @@ def surface_pressure(normal, gravity, fs, kind, n_local, rho0, depth):
     """Dirichlet pressure of free-surface particles.
 
     A free-surface particle sits about ``depth = dx/2`` below the kinematic surface, so under an
-    upper surface (outward normal with an upward component) it carries ``rho0 |g| depth``, the
-    hydrostatic pressure of that layer; under a lower surface (an overturning jet) it carries 0.
-    The normal only decides upper or lower: its tilt is unreliable where the surface meets a wall.
-    With ``depth = 0`` this is the classic ``p = 0``.
+    upper surface it carries ``rho0 |g| depth``, the hydrostatic pressure of that layer; under a
+    vertical face or a lower surface (an overturning jet) it carries 0. In between the weight
+    ``clip(-2 n.g/|g|, 0, 1)`` ramps continuously (so that round-off in the normal cannot flip it),
+    full from 30 deg of tilt on, because the normal's tilt is unreliable where the surface meets a
+    wall. With ``depth = 0`` this is the classic ``p = 0``.
     """
     out = np.zeros(n_local)
     g = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2)
     for i in range(n_local):
         if kind[i] == 0 and fs[i] == 1:
-            if normal[i, 0] * gravity[0] + normal[i, 1] * gravity[1] < 0.0:
-                out[i] = rho0 * g * depth
+            up = -(normal[i, 0] * gravity[0] + normal[i, 1] * gravity[1]) / g
+            out[i] = rho0 * g * depth * min(max(2.0 * up, 0.0), 1.0)
     return out

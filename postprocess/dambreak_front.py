@@ -1,0 +1,65 @@
+"""Dam-break surge front against Martin & Moyce (1952) and the MPS computation of Koshizuka & Oka (1996).
+
+    python postprocess/dambreak_front.py OUTPUT_DIR [--png front.png]
+
+Prints T = t sqrt(2g/a), Z = x_front/a (front = rightmost fluid particle + dx/2) with the
+reference values and relative errors, writes ``front.json`` (and a PNG with matplotlib) into the
+output folder.
+"""
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from common import DATA, load_summary, snapshots
+
+A, G = 0.146, 9.81
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out_dir")
+    ap.add_argument("--png", default=None)
+    args = ap.parse_args()
+    dx = load_summary(args.out_dir)["spacing_m"]
+    ref = DATA / "dam_break_2d_3d_reference"
+    mm = np.loadtxt(ref / "martin_moyce_1952_n2eq2_a2.25in.txt")
+    mps = np.loadtxt(ref / "koshizuka_oka_1996_mps_computed.txt")
+    rows = []
+    for t, x, d in snapshots(args.out_dir):
+        fl = d["kind"] == 0
+        T = t * np.sqrt(2 * G / A)
+        Z = (x[fl, 0].max() + 0.5 * dx) / A
+        r_mm = float(np.interp(T, mm[:, 0], mm[:, 1])) if mm[0, 0] <= T <= mm[-1, 0] else None
+        r_mps = float(np.interp(T, mps[:, 0], mps[:, 1]))
+        rows.append({"t": t, "T": T, "Z": Z, "martin_moyce": r_mm, "mps": r_mps})
+        e1 = f"{100 * (Z - r_mm) / r_mm:+6.1f} %" if r_mm else "      -"
+        print(f"T = {T:5.3f}  Z = {Z:5.3f}  Martin&Moyce {r_mm or float('nan'):5.3f} ({e1})  "
+              f"MPS {r_mps:5.3f} ({100 * (Z - r_mps) / r_mps:+6.1f} %)")
+    Path(args.out_dir, "front.json").write_text(json.dumps(rows, indent=1) + "\n")
+    png = args.png or str(Path(args.out_dir) / "front.png")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no plot (pip install matplotlib)")
+        return
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot([r["T"] for r in rows], [r["Z"] for r in rows], "k-", label="isph_mpi")
+    ax.plot(mm[:, 0], mm[:, 1], "o", mfc="none", label="Martin & Moyce 1952")
+    ax.plot(mps[:, 0], mps[:, 1], "s", mfc="none", label="Koshizuka & Oka 1996 (MPS)")
+    ax.set_xlabel("t (2g/a)^1/2")
+    ax.set_ylabel("x_front / a")
+    ax.set_xlim(0, 3.5)
+    ax.set_ylim(1, 4.5)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    print(f"written {png}")
+
+
+if __name__ == "__main__":
+    main()
