@@ -74,6 +74,7 @@ class Case:
     shifting_max_fraction: float
     rebalance_threshold: float
     petsc_options: dict
+    clamp_negative_pressure: bool
     # geometry
     domain_box_m: tuple
     walls: tuple
@@ -171,6 +172,7 @@ SCHEMA = {
         "shifting_coefficient": (float, 2.0, _nonneg, "A >= 0 in D = A h |u| dt, e.g. 2"),
         "shifting_max_fraction": (float, 0.2, lambda v: 0 <= v <= 1, "a fraction of dx in [0, 1]"),
         "rebalance_threshold": (float, 0.1, _pos, "a load imbalance fraction, e.g. 0.1"),
+        "clamp_negative_pressure": (bool, True, None, "true or false"),
         "petsc_options": (dict, {}, None, "a table of PETSc options without the ppe_ prefix"),
     },
     "domain": {
@@ -317,6 +319,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         free_surface_threshold=s["free_surface_threshold"], surface_pressure=s["surface_pressure"],
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
+        clamp_negative_pressure=s["clamp_negative_pressure"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"], vtk_enabled=sec["output"]["vtk"],

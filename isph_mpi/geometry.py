@@ -173,8 +173,9 @@ def water_particles(water_boxes, walls, dx, exclude=None):
 
 
 def wall_normals(points, walls):
-    """Unit normal of each boundary particle, towards the fluid: the direction from the particle
-    to its nearest point on the wall polylines (a corner particle points at its vertex)."""
+    """Unit normal of each boundary particle, towards the fluid (the direction from the particle
+    to its nearest point on the wall polylines; a corner particle points at its vertex), and the
+    particle's distance from that point."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     best = np.full(len(points), np.inf)
     near = np.zeros_like(points)
@@ -187,4 +188,5 @@ def wall_normals(points, walls):
             best[closer] = dist[closer]
             near[closer] = a + t[closer, None] * (b - a)
     d = near - points
-    return d / np.maximum(np.hypot(*d.T), 1e-300)[:, None]
+    dist = np.hypot(*d.T)
+    return d / np.maximum(dist, 1e-300)[:, None], dist

@@ -34,7 +34,7 @@ from .physics.viscosity import viscous_acceleration
 
 FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
-STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw")
+STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "wd")
 
 
 class RunFailure(RuntimeError):
@@ -59,6 +59,7 @@ class Owned:
     gid: np.ndarray
     fs: np.ndarray
     nw: np.ndarray  # unit normal of boundary particles, into the fluid (zero for fluid)
+    wd: np.ndarray  # distance of a boundary particle from its wall line (m; zero for fluid)
 
     @property
     def n_local(self):
@@ -99,8 +100,9 @@ def generate_particles(case):
     x = np.concatenate([fluid, walls])
     kind = np.concatenate([np.full(len(fluid), FLUID, np.int8), np.full(len(walls), WALL, np.int8)])
     normal = np.zeros_like(x)
-    normal[len(fluid):] = geometry.wall_normals(walls, case.walls)
-    return x, kind, normal
+    wall_dist = np.zeros(len(x))
+    normal[len(fluid):], wall_dist[len(fluid):] = geometry.wall_normals(walls, case.walls)
+    return x, kind, normal, wall_dist
 
 
 class Simulation:
@@ -142,7 +144,7 @@ class Simulation:
     def initialise(self):
         """Generate the particles; each rank keeps its own slab."""
         with self.timers("startup"):
-            x, kind, normal = generate_particles(self.case)
+            x, kind, normal, wall_dist = generate_particles(self.case)
             n = len(x)
             self.n_fluid = int(np.sum(kind == FLUID))
             self.n_boundary = n - self.n_fluid
@@ -167,7 +169,7 @@ class Simulation:
             self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
                                m=np.full(n_l, mass), p=np.zeros(n_l), rho=np.full(n_l, self.rho0),
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
-                               nw=normal[mine].copy())
+                               nw=normal[mine].copy(), wd=wall_dist[mine].copy())
             del x, kind, gid
 
     def global_counts(self):
@@ -214,7 +216,7 @@ class Simulation:
         # 2. halo at r^n
         with T("communication"):
             halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
-            hx, hv, hm, hrho, hkind, hacc, hnw = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
+            hx, hv, hm, hrho, hkind, hacc, hnw, hwd = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw, o.wd])
         x_all = np.concatenate([o.x, hx])
         v_all = np.concatenate([o.v, hv])
         m_all = np.concatenate([o.m, hm])
@@ -223,6 +225,7 @@ class Simulation:
         # g - a of every boundary particle (the Neumann pairs); unused for fluid entries
         g_minus_a = self.g - np.concatenate([o.acc, hacc])
         nw_all = np.concatenate([o.nw, hnw])
+        wd_all = np.concatenate([o.wd, hwd])
         n_all = len(x_all)
         with T("neighbours"):
             ptr, idx = build_neighbour_lists(x_all, n, n_all, self.radius)
@@ -272,7 +275,8 @@ class Simulation:
         with T("ppe_assembly"):
             div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
                 if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, o.kind, n, rho0, dt, SOURCE_IDS[c.ppe_source],
+            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, np.concatenate([fs, hfs]), ptr, idx, n, rho0, dt,
+                                     SOURCE_IDS[c.ppe_source],
                                      c.blend_alpha)
             indptr, cols, vals, rhs = assemble_ppe(
                 xs_all, m_all, rho_c, kind_all, np.concatenate([fs, hfs]),
@@ -282,7 +286,9 @@ class Simulation:
             p_fluid, its, reason = self.solver.solve(n_rows, indptr, cols, vals, rhs, o.p[fluid],
                                                      same_ordering=not reordered)
             p = np.zeros(n)
-            p[fluid] = p_fluid
+            # no tension: gauge pressure below 0 would pull particles together (tensile
+            # instability); an impact that rebounds made -14 kPa pockets and blew up without this
+            p[fluid] = np.maximum(p_fluid, 0.0) if c.clamp_negative_pressure else p_fluid
         self.ppe_iterations.append(its)
         if reason < 0:
             raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
@@ -313,7 +319,7 @@ class Simulation:
                 v_new += np.einsum("iab,ib->ia", grad_u, dr)
 
         acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
-        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw])
+        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.wd])
         self.t += dt
         self.step_count += 1
         self._check_health()

@@ -18,11 +18,16 @@ with unit normal ``n_j`` (pointing into the fluid) the pair uses ``p_j = p_i - G
 first-order extension of the fluid pressure into the wall (after the fixed-ghost / local
 mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradient
 
-    G_ij = rho0 [ ((u*_i - u_j) . n_j) / dt ] n_j  +  rho0 (g - a_j)_tangential
+    G_ij = rho0 [ min((u*_i - u_j) . n_j, 0) / dt ] n_j  +  rho0 lambda_i (g - a_j)_tangential
 
 Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
 (so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, DESIGN.md
-section 3); its tangential part is the hydrostatic estimate. The term ``b_ij G_ij . x_ij`` is
+section 3), applied one-sidedly: only fluid approaching the wall is pushed back; fluid leaving
+it is not held by suction (without the clamp a jet leaving the wall after the dam-break impact
+was pulled back with large negative pressures and the run blew up). Its tangential part is the
+hydrostatic estimate scaled by ``lambda_i`` in [0, 1] from the fluid particle's lagged
+acceleration (1 at rest, 0 in free fall): a plain hydrostatic extension cancels gravity for a
+jet running up a wall and pulled it up the wall. The term ``b_ij G_ij . x_ij`` is
 known and moves to the right-hand side. The matrix couples fluid particles only,
 so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
 columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
@@ -46,8 +51,9 @@ Sources (``-S_i``)
 * ``blend`` (default): divergence-free plus a density relaxation
   alpha (rho^n_i - rho0) / (rho0 dt^2) (Khayyer & Gotoh 2011 style error compensation), which
   removes the slow volume drift of the divergence-free form and pushes back particles that
-  approach a wall. Under the free surface (truncated kernel, div r < 1.85) only compression is
-  relaxed: a truncated kernel reads low without any expansion and would cause suction.
+  approach a wall. Under the free surface (truncated kernel: div r < 1.85 or a free-surface
+  neighbour) only compression is relaxed: a truncated kernel reads low without any expansion
+  and would cause suction.
 """
 import numba as nb
 import numpy as np
@@ -58,12 +64,12 @@ SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
 
 
 @nb.njit(cache=True)
-def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, n_local, rho0, dt, source, alpha):
+def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_local, rho0, dt, source, alpha):
     """Negative PPE source ``-S_i`` for owned fluid particles (zero elsewhere).
 
     In the blend, the density relaxation acts both ways on particles with a full kernel
-    (``div r > 1.85``) and only on compression near the free surface, where a truncated kernel
-    reads low without any expansion.
+    (``div r > 1.85`` and no free-surface neighbour) and only on compression near the free
+    surface, where a truncated kernel reads low without any expansion.
     """
     out = np.zeros(n_local)
     for i in range(n_local):
@@ -76,21 +82,40 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, n_local, rho0, dt, sourc
             out[i] = df
         else:
             err = rho_n[i] - rho0
-            if div_r[i] < 1.85:
-                err = max(err, 0.0)
+            if err < 0.0:
+                interior = div_r[i] >= 1.85
+                for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+                    j = nbr_idx[k]
+                    if kind[j] == 0 and fs[j] == 1:
+                        interior = False
+                        break
+                if not interior:
+                    err = 0.0
             out[i] = df + alpha * err / (rho0 * dt * dt)
     return out
 
 
 @nb.njit(cache=True, inline="always")
 def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
-    """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair)."""
+    """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
+
+    ``g_minus_a[i]`` is the fluid particle's lagged ``g - a_i`` (its last pressure gradient over
+    rho0): its tangential part is ``lambda_i g_t`` with ``lambda_i = clip((g - a_i).g/|g|^2, 0, 1)``,
+    1 for water at rest (hydrostatic), 0 for water in free fall along the wall (a jet), never more
+    than hydrostatic (no feedback that would pull water up a wall).
+    """
     nx = normal[j, 0]
     ny = normal[j, 1]
-    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
-    gn = g_minus_a[j, 0] * nx + g_minus_a[j, 1] * ny
-    gx = un * nx + (g_minus_a[j, 0] - gn * nx)
-    gy = un * ny + (g_minus_a[j, 1] - gn * ny)
+    un = min(((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt, 0.0)
+    gx0 = g_minus_a[j, 0]  # boundary entries hold g itself minus the wall acceleration
+    gy0 = g_minus_a[j, 1]
+    g2 = gx0 * gx0 + gy0 * gy0
+    lam = 0.0
+    if g2 > 0.0:
+        lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
+    gn = gx0 * nx + gy0 * ny
+    gx = un * nx + lam * (gx0 - gn * nx)
+    gy = un * ny + lam * (gy0 - gn * ny)
     return rho0 * (gx * x_ij + gy * y_ij)
 
 
