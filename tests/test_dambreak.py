@@ -62,18 +62,27 @@ def test_conservation_during_surge(surge):
     assert abs(sim.fluid_volume() / surge["vol0"] - 1) < 0.005
 
 
-def test_one_and_two_ranks_agree():
-    """The first 0.1 s with a tight PPE tolerance: positions on the world communicator (1 or 2
-    ranks) and on one rank agree within 1e-6 m. Every rank runs the 1-rank reference on its own."""
+@pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 1e-6), (True, 0.05, 1e-9)])
+def test_one_and_two_ranks_agree(shifting, t_end, tol):
+    """The dam break with a tight PPE tolerance on the world communicator (1 or 2 ranks) and on
+    one rank: positions agree within ``tol``. Every rank runs the 1-rank reference on its own core.
+
+    Without particle shifting the two agree to 1e-14 m after 0.1 s. Shifting makes the particle
+    arrangement chaotic: round-off differences (1e-16 m, from the order of the sums) grow about
+    tenfold every five steps after the first 40 (measured), passing 1e-6 m near t = 0.1 s, so with
+    shifting the check is over the first 0.05 s, to 1e-9 m.
+    """
     world = MPI.COMM_WORLD
     tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}
 
     def run(comm):
-        c = case("dambreak", end_s=0.1)
+        c = case("dambreak", end_s=t_end)
         c.petsc_options = tight
+        if not shifting:
+            c.shifting_coefficient = 0.0
         sim = Simulation(c, comm)
         sim.initialise()
-        run_to(sim, 0.1)
+        run_to(sim, t_end)
         return gather_by_gid(comm, sim), sim.step_count
 
     ref, n_ref = run(MPI.COMM_SELF)
@@ -82,4 +91,4 @@ def test_one_and_two_ranks_agree():
     assert np.array_equal(ref["gid"], par["gid"])
     dev = float(np.max(np.abs(ref["x"] - par["x"])))
     dev = world.allreduce(dev, op=MPI.MAX)
-    assert dev < 1e-6, f"largest position difference {dev:.3g} m"
+    assert dev < tol, f"largest position difference {dev:.3g} m"
