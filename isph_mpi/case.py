@@ -33,6 +33,23 @@ class Water:
 
 
 @dataclass(frozen=True)
+class Slide:
+    name: str
+    polygon_m: tuple
+    direction: tuple
+    density_kg_m3: float
+    motion: str
+    friction_coefficient: float
+    stop_distance_m: float
+    added_mass_coefficient: float
+    terminal_velocity_m_s: float
+    table: tuple  # ((t...), (s...)) for motion = "table"
+    stop_deceleration_m_s2: float
+    area_m2: float
+    density_ratio: float
+
+
+@dataclass(frozen=True)
 class Gauge:
     name: str
     x_m: float
@@ -75,12 +92,15 @@ class Case:
     rebalance_threshold: float
     petsc_options: dict
     clamp_negative_pressure: bool
+    max_speed_m_s: float
     # geometry
     domain_box_m: tuple
     walls: tuple
     water: tuple
     gauges: tuple = ()
     gauge_interval_s: float = 0.01
+    slides: tuple = ()
+    runup_beach_m: tuple | None = None  # ((x0, y0), (x1, y1)): the beach line, water's edge searched along it
     vtk_enabled: bool = True
 
     @property
@@ -173,6 +193,7 @@ SCHEMA = {
         "shifting_max_fraction": (float, 0.2, lambda v: 0 <= v <= 1, "a fraction of dx in [0, 1]"),
         "rebalance_threshold": (float, 0.1, _pos, "a load imbalance fraction, e.g. 0.1"),
         "clamp_negative_pressure": (bool, True, None, "true or false"),
+        "max_speed_m_s": (float, 0.0, _nonneg, "a speed limit for spray in m/s, or 0 for none"),
         "petsc_options": (dict, {}, None, "a table of PETSc options without the ppe_ prefix"),
     },
     "domain": {
@@ -186,12 +207,30 @@ SCHEMA = {
     "output": {
         "vtk": (bool, True, None, "true or false"),
     },
+    "runup": {
+        "beach_m": (list, [], lambda v: len(v) in (0, 2), "two points [[x0, y0], [x1, y1]] along the beach"),
+    },
 }
 ARRAY_SCHEMA = {
     "walls": {
         "name": (str, REQUIRED, None, "a name"),
         "points_m": (list, REQUIRED, lambda v: len(v) >= 2, "a list of at least two [x, y] points"),
         "fluid_side": (str, "left", lambda v: v in ("left", "right"), "\"left\" or \"right\""),
+    },
+    "slides": {
+        "name": (str, REQUIRED, None, "a name"),
+        "polygon_m": (list, REQUIRED, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
+        "direction": (list, REQUIRED, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
+        "density_kg_m3": (float, REQUIRED, _pos, "the slide's density in kg/m3, e.g. 2000"),
+        "motion": (str, REQUIRED, lambda v: v in ("free", "lncosh", "table"), "\"free\", \"lncosh\" or \"table\""),
+        "friction_coefficient": (float, 0.0, _nonneg, "a Coulomb friction coefficient >= 0"),
+        "stop_distance_m": (float, REQUIRED, _pos, "the travel in m after which the slide stops"),
+        "stop_deceleration_m_s2": (float, 10.0, _nonneg, "the braking deceleration before the stop, m/s2 (0: instant)"),
+        "added_mass_coefficient": (float, 1.0, _nonneg, "C_m >= 0 of the ln cosh law"),
+        "terminal_velocity_m_s": (float, 0.0, _nonneg, "u_t > 0 in m/s for motion = \"lncosh\""),
+        "table_file": (str, "", None, "a two-column file (t in s, s in m), relative to the case file"),
+        "table_s_m": (list, [], None, "a list of [t, s] pairs"),
+        "table_scale": (float, 1.0, _pos, "a factor turning the table's displacement into m"),
     },
     "water": {
         "name": (str, REQUIRED, None, "a name"),
@@ -288,6 +327,50 @@ def parse_case(text: str, path: Path | None = None) -> Case:
     if not water:
         raise CaseError("[[water]]: no water; add a [[water]] block with box_m = [x0, x1, y0, y1]")
 
+    slides = []
+    for k, tab in enumerate(raw.get("slides", [])):
+        d = _section(tab, ARRAY_SCHEMA["slides"], f"slides[{k}]")
+        where = f"slides[{k}] ({d['name']})"
+        poly = tuple(_number_list(f"{where}.polygon_m[{i}]", pt if isinstance(pt, list) else [pt], 2)
+                     for i, pt in enumerate(d["polygon_m"]))
+        area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
+        if abs(area) < 1e-12:
+            raise CaseError(f"{where}.polygon_m: the polygon has no area; give the vertices of the cross-section")
+        direction = _number_list(f"{where}.direction", d["direction"], 2)
+        if math.hypot(*direction) == 0:
+            raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
+        table = ((), ())
+        if d["motion"] == "table":
+            rows = d["table_s_m"]
+            if d["table_file"]:
+                tp = Path(d["table_file"])
+                if not tp.is_absolute() and path is not None:
+                    tp = path.parent / tp
+                if not tp.is_file():
+                    raise CaseError(f"{where}.table_file: {tp} not found; give the path of the displacement table")
+                import numpy as np
+
+                try:
+                    arr = np.loadtxt(tp, comments=("#", "%"), ndmin=2)
+                except ValueError as exc:
+                    raise CaseError(f"{where}.table_file: {tp} is not a table of numbers ({exc})") from None
+                rows = arr[:, :2].tolist()
+            if len(rows) < 2:
+                raise CaseError(f"{where}: motion = \"table\" needs table_file or table_s_m with at least two rows")
+            ts = [float(r[0]) for r in rows]
+            ss = [float(r[1]) * d["table_scale"] for r in rows]
+            if any(b <= a for a, b in zip(ts, ts[1:])):
+                raise CaseError(f"{where}: table times must increase; sort the table")
+            table = (tuple(ts), tuple(ss))
+        if d["motion"] == "lncosh" and d["terminal_velocity_m_s"] <= 0:
+            raise CaseError(f"{where}.terminal_velocity_m_s: needed (> 0) for motion = \"lncosh\"")
+        rho_f = sec["fluid"]["density_kg_m3"]
+        slides.append(Slide(d["name"], poly, direction, d["density_kg_m3"], d["motion"], d["friction_coefficient"],
+                            d["stop_distance_m"], d["added_mass_coefficient"], d["terminal_velocity_m_s"], table,
+                            d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f))
+    beach = sec["runup"]["beach_m"]
+    beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
+
     t, p, f, s = sec["time"], sec["particles"], sec["fluid"], sec["solver"]
     if t["end_s"] <= t["start_s"]:
         raise CaseError(f"time.end_s: {t['end_s']} s is not after time.start_s = {t['start_s']} s; give a later end time")
@@ -319,10 +402,11 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         free_surface_threshold=s["free_surface_threshold"], surface_pressure=s["surface_pressure"],
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
-        clamp_negative_pressure=s["clamp_negative_pressure"],
+        clamp_negative_pressure=s["clamp_negative_pressure"], max_speed_m_s=s["max_speed_m_s"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
+        slides=tuple(slides), runup_beach_m=beach,
     )
     _check_geometry(case)
     return case
@@ -345,6 +429,15 @@ def _check_geometry(case: Case) -> None:
     for g in case.gauges:
         if not (x0 < g.x_m < x1):
             raise CaseError(f"gauges.x_m.{g.name}: x = {g.x_m} m lies outside the domain; move the gauge")
+    for sl in case.slides:
+        for pt in sl.polygon_m:
+            if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):
+                raise CaseError(f"slides ({sl.name}).polygon_m: vertex {pt} lies outside domain.box_m; enlarge the box")
+        perimeter = sum(math.dist(a, b) for a, b in zip(sl.polygon_m, sl.polygon_m[1:] + sl.polygon_m[:1]))
+        thickness = 2 * sl.area_m2 / perimeter  # the inradius of a triangle, a fair measure otherwise
+        if thickness < 1.5 * dx:
+            raise CaseError(f"particles.spacing_m: {dx} m is too coarse for slide {sl.name} "
+                            f"({thickness:.3g} m thick); use at most {thickness / 1.5:.3g} m")
     width = x1 - x0
     if dx > width / 4:
         raise CaseError(f"particles.spacing_m: {dx} m is too coarse for a {width} m domain; lower it")

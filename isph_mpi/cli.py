@@ -126,7 +126,7 @@ def _check(argv, rank):
     case = _load(args.case, rank, spacing=args.spacing)
     from .solver import FLUID, generate_particles
 
-    x, kind, _, _ = generate_particles(case)
+    x, kind, _, _, _ = generate_particles(case)
     n_f = int((kind == FLUID).sum())
     if rank == 0:
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "

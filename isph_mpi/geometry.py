@@ -190,3 +190,40 @@ def wall_normals(points, walls):
     d = near - points
     dist = np.hypot(*d.T)
     return d / np.maximum(dist, 1e-300)[:, None], dist
+
+
+def _inside_polygon(points, poly):
+    """Even-odd rule: True for points strictly inside the closed polygon."""
+    poly = np.asarray(poly, dtype=float)
+    x, y = points[:, 0], points[:, 1]
+    inside = np.zeros(len(points), dtype=bool)
+    for (x0, y0), (x1, y1) in zip(poly, np.roll(poly, -1, axis=0)):
+        cross = (y0 > y) != (y1 > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= cross & (x < xi)
+    return inside
+
+
+def slide_outline(slide):
+    """The slide's closed outline as a wall polyline with the fluid outside."""
+    from .case import Wall
+
+    poly = list(slide.polygon_m)
+    area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
+    side = "right" if area > 0 else "left"  # counter-clockwise: the inside is on the left
+    return Wall(slide.name, tuple(poly + poly[:2]), side)
+
+
+def slide_particles(slide, dx, n_layers):
+    """Boundary particles of a slide: ``n_layers`` rows inside each face (corners filled), or the
+    whole cross-section where it is thinner than that."""
+    outline = slide_outline(slide)
+    p = wall_particles(outline, dx, n_layers)
+    p = p[_inside_polygon(p, slide.polygon_m)]
+    # the closing segment repeats the first: drop duplicates
+    keep = []
+    for i, pt in enumerate(p):
+        if not keep or np.min(np.hypot(*(p[keep] - pt).T)) > 0.5 * dx:
+            keep.append(i)
+    return p[keep], outline

@@ -17,6 +17,7 @@ from mpi4py import MPI
 
 from . import __version__
 from .io.output import SnapshotWriter, atomic_write_text, point_fields, write_json
+from .monitors import Monitors
 from .solver import FLUID, RunFailure, Simulation
 
 log = logging.getLogger("isph_mpi")
@@ -115,6 +116,10 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         with sim.timers("output"):
             snapshot(sim, writer, k_snap)
     k_snap += 1
+    prov_line = (f"isph_mpi {prov['isph_mpi_version']} git {prov['git_hash']} case {case.name} "
+                 f"sha256 {prov['case_sha256'][:16]} ranks {prov['n_ranks']}")
+    monitors = Monitors(sim, out if rank == 0 else None, prov_line)
+    monitors.sample(force=True)
     mass0, vol0 = sim.total_mass(), sim.fluid_volume()
     t_loop = time.perf_counter()
     failure = None
@@ -125,6 +130,8 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
                 sim.step(dt)
                 if abs(sim.t - t_next) < 1e-12:
                     sim.t = t_next
+                with sim.timers("monitors"):
+                    monitors.sample()
                 if on_step:
                     on_step(sim)
                 if rank == 0 and sim.step_count % 100 == 0:
@@ -141,6 +148,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     except RunFailure as exc:
         failure = exc
     loop_seconds = time.perf_counter() - t_loop
+    monitors.close()
     n_fluid_end, n_total_end = sim.global_counts()
     mem_peak = comm.allreduce(peak_rss_bytes(), op=MPI.MAX)
     phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}
@@ -163,8 +171,14 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         "mass_relative_change": (sim.total_mass() - mass0) / mass0,
         "fluid_volume_relative_change": (sim.fluid_volume() - vol0) / vol0,
         "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),
+        "speed_limited_particle_steps": comm.allreduce(sim.speed_limited),
+        "ppe_fallback_solves": sim.solver.fallbacks,
+        "ppe_preconditioner_setups": sim.solver.setups,
         "peak_rss_bytes_max_rank": mem_peak,
         "memory_baseline_bytes": mem_baseline,
+        "slides": [{"name": sl.name, "s_m": m.state.s, "v_m_s": m.state.v, "stopped": m.state.stopped,
+                    "stop_time_s": getattr(m, "stop_time", None), "peak_speed_m_s": getattr(m, "peak_speed", 0.0)}
+                   for sl, m in zip(case.slides, sim.slides)],
         "status": "failed" if failure else "completed",
         "failure": {"cause": failure.cause, "message": str(failure)} if failure else None,
         "provenance": prov,

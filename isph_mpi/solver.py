@@ -31,10 +31,11 @@ from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_so
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
 from .physics.viscosity import viscous_acceleration
+from .slide import surface_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
-STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "wd")
+STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "wd", "body")
 
 
 class RunFailure(RuntimeError):
@@ -60,6 +61,7 @@ class Owned:
     fs: np.ndarray
     nw: np.ndarray  # unit normal of boundary particles, into the fluid (zero for fluid)
     wd: np.ndarray  # distance of a boundary particle from its wall line (m; zero for fluid)
+    body: np.ndarray  # slide index of slide particles, -1 otherwise
 
     @property
     def n_local(self):
@@ -91,18 +93,44 @@ class Timers:
 
 
 def generate_particles(case):
-    """All particles of the case as global arrays (start-up only): positions, kinds."""
+    """All particles of the case as global arrays (start-up only).
+
+    Returns positions, kinds, boundary normals, boundary distances to their wall line and the
+    slide index of each particle (-1 if not part of a slide). Order: fluid, walls, slides.
+    """
     dx = case.spacing_m
     n_layers = case.wall_layers or int(math.ceil(2.0 * case.h_factor))
     walls = geometry.all_wall_particles(case.walls, dx, n_layers)
-    fluid = geometry.water_particles(case.water, case.walls, dx)
+    slide_pts, outlines = [], []
+    for sl in case.slides:
+        pts, outline = geometry.slide_particles(sl, dx, n_layers)
+        slide_pts.append(pts)
+        outlines.append(outline)
+
+    def in_slide(p):
+        out = np.zeros(len(p), dtype=bool)
+        for sl, outline in zip(case.slides, outlines):
+            out |= geometry._inside_polygon(p, sl.polygon_m)
+            out |= geometry.signed_wall_distance(p, [outline]) < 0.5 * dx - 1e-6 * dx
+        return out
+
+    fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None)
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
-    x = np.concatenate([fluid, walls])
-    kind = np.concatenate([np.full(len(fluid), FLUID, np.int8), np.full(len(walls), WALL, np.int8)])
+    parts = [fluid, walls] + slide_pts
+    x = np.concatenate(parts)
+    kind = np.concatenate([np.full(len(fluid), FLUID, np.int8), np.full(len(walls), WALL, np.int8)]
+                          + [np.full(len(p), SLIDE, np.int8) for p in slide_pts])
+    body = np.concatenate([np.full(len(fluid) + len(walls), -1, np.int64)]
+                          + [np.full(len(p), k, np.int64) for k, p in enumerate(slide_pts)])
     normal = np.zeros_like(x)
     wall_dist = np.zeros(len(x))
-    normal[len(fluid):], wall_dist[len(fluid):] = geometry.wall_normals(walls, case.walls)
-    return x, kind, normal, wall_dist
+    a = len(fluid)
+    normal[a:a + len(walls)], wall_dist[a:a + len(walls)] = geometry.wall_normals(walls, case.walls)
+    a += len(walls)
+    for pts, outline in zip(slide_pts, outlines):
+        normal[a:a + len(pts)], wall_dist[a:a + len(pts)] = geometry.wall_normals(pts, [outline])
+        a += len(pts)
+    return x, kind, normal, wall_dist, body
 
 
 class Simulation:
@@ -129,6 +157,7 @@ class Simulation:
         self.migrate_every = 50
         self.halo_width = 2.0 * self.h + 0.6 * self.h + self.stray_margin
         self.steps_since_migration = 0
+        self.speed_limited = 0
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -138,13 +167,17 @@ class Simulation:
         self.x_range = (case.domain_box_m[0], case.domain_box_m[1])
         self.cuts = None
         self.owned = None
+        from .slide import SlideMotion
+
+        self.slides = [SlideMotion(sl, self.g) for sl in case.slides]
+        self.slide_force = [(0.0, 0.0) for _ in case.slides]
         self.n_fluid = self.n_boundary = 0
 
     # ---------------------------------------------------------------------------------------
     def initialise(self):
         """Generate the particles; each rank keeps its own slab."""
         with self.timers("startup"):
-            x, kind, normal, wall_dist = generate_particles(self.case)
+            x, kind, normal, wall_dist, body = generate_particles(self.case)
             n = len(x)
             self.n_fluid = int(np.sum(kind == FLUID))
             self.n_boundary = n - self.n_fluid
@@ -169,7 +202,7 @@ class Simulation:
             self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
                                m=np.full(n_l, mass), p=np.zeros(n_l), rho=np.full(n_l, self.rho0),
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
-                               nw=normal[mine].copy(), wd=wall_dist[mine].copy())
+                               nw=normal[mine].copy(), wd=wall_dist[mine].copy(), body=body[mine].copy())
             del x, kind, gid
 
     def global_counts(self):
@@ -212,6 +245,14 @@ class Simulation:
         o = self.owned
         n = o.n_local
         fluid = o.kind == FLUID
+        # slides: kinematics at t + dt (prescribed, or free from the last fluid force)
+        slide_moves = []
+        for k, motion in enumerate(self.slides):
+            s_old = motion.state.s
+            st = motion.advance(self.t, dt, self.slide_force[k])
+            sel = o.body == k
+            o.acc[sel] = st.a * motion.t_hat
+            slide_moves.append((sel, (st.s - s_old) * motion.t_hat, st.v * motion.t_hat))
 
         # 2. halo at r^n
         with T("communication"):
@@ -241,7 +282,11 @@ class Simulation:
                 if self.nu > 0 else np.zeros((n, 2))
             v_star = o.v.copy()
             v_star[fluid] += dt * (self.g + visc[fluid])
+            for sel, _, vel in slide_moves:
+                v_star[sel] = vel
             x_star = o.x + dt * v_star
+            for sel, disp, _ in slide_moves:
+                x_star[sel] = o.x[sel] + disp  # rigid: exactly the slide's displacement
 
         # 4. refresh predicted fields; neighbours at r*
         with T("communication"):
@@ -281,7 +326,7 @@ class Simulation:
             indptr, cols, vals, rhs = assemble_ppe(
                 xs_all, m_all, rho_c, kind_all, np.concatenate([fs, hfs]),
                 np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
-                rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
+                rho0 * (self.g - o.acc), o.p, ptr, idx, n, h, kern, rho0)
         with T("ppe_solve"):
             p_fluid, its, reason = self.solver.solve(n_rows, indptr, cols, vals, rhs, o.p[fluid],
                                                      same_ordering=not reordered)
@@ -306,6 +351,16 @@ class Simulation:
             x_new = o.x.copy()
             x_new[fluid] += 0.5 * dt * (v_new[fluid] + o.v[fluid])
             p = boundary_pressure(xs_all, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, ptr, idx, n, h, kern, rho0)
+            for sel, _, _ in slide_moves:
+                x_new[sel] = x_star[sel]
+                v_new[sel] = v_star[sel]
+        if self.slides:
+            with T("slide"):
+                body_all = np.concatenate([o.body, np.full(n_all - n, -1, np.int64)])
+                for k in range(len(self.slides)):
+                    f = surface_pressure_force(xs_all, p_all, kind_all, body_all, nw_all, wd_all, g_minus_a, vs_all,
+                                               ptr, idx, n, h, kern, rho0, dt, self.dx, k)
+                    self.slide_force[k] = tuple(self.comm.allreduce(np.array(f), op=MPI.SUM))
 
         # 8. shifting
         with T("shifting"):
@@ -318,8 +373,16 @@ class Simulation:
                 x_new += dr
                 v_new += np.einsum("iab,ib->ia", grad_u, dr)
 
+        if c.max_speed_m_s > 0:
+            # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is slowed
+            # to it (counted in summary.json as speed_limited_particle_steps)
+            speed = np.hypot(v_new[:, 0], v_new[:, 1])
+            fast = fluid & (speed > c.max_speed_m_s)
+            if fast.any():
+                v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
+                self.speed_limited += int(fast.sum())
         acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
-        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.wd])
+        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.wd, o.body])
         self.t += dt
         self.step_count += 1
         self._check_health()
@@ -329,17 +392,24 @@ class Simulation:
         o = self.owned
         x0, x1, y0, y1 = self.case.domain_box_m
         bad = 0
+        where_x = None
         if not (np.all(np.isfinite(o.x)) and np.all(np.isfinite(o.v)) and np.all(np.isfinite(o.p))):
             bad = 1
-        elif o.n_local and (o.x[:, 0].min() < x0 or o.x[:, 0].max() > x1 or o.x[:, 1].min() < y0 or o.x[:, 1].max() > y1):
-            bad = 2
+        else:
+            out = (o.x[:, 0] < x0) | (o.x[:, 0] > x1) | (o.x[:, 1] < y0) | (o.x[:, 1] > y1)
+            if out.any():
+                bad = 2
+                k = int(np.flatnonzero(out)[0])
+                where_x = (int(o.gid[k]), float(o.x[k, 0]), float(o.x[k, 1]), float(o.v[k, 0]), float(o.v[k, 1]))
         bad = self.comm.allreduce(bad, op=MPI.MAX)
+        culprits = [w for w in self.comm.allgather(where_x) if w] if bad == 2 else []
         where = f"at step {self.step_count}, t = {self.t:.6g} s"
         if bad == 1:
             raise RunFailure("nan", f"non-finite position, velocity or pressure {where}; lower time.cfl or time.dt_max_s")
         if bad == 2:
-            raise RunFailure("left_domain", f"a particle left domain.box_m {where}; the run went unstable "
-                             "or the box is too small")
+            g, px, py, vx, vy = culprits[0]
+            raise RunFailure("left_domain", f"particle {g} left domain.box_m at ({px:.4g}, {py:.4g}) m with velocity "
+                             f"({vx:.3g}, {vy:.3g}) m/s {where}; the run went unstable or the box is too small")
 
     def next_dt(self):
         """Adaptive step: min(CFL h/u_max, C_v h^2/nu, C_F sqrt(h/a_max), dt_max)."""

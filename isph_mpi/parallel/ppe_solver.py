@@ -26,6 +26,8 @@ DEFAULTS = {
     "ksp_rtol": "1e-8",
     "ksp_atol": "1e-6",
     "ksp_max_it": "1000",
+    # a warm start can make the initial residual tiny; relative divergence tests then misfire
+    "ksp_divtol": "1e30",
     "ksp_initial_guess_nonzero": "true",
 }
 
@@ -63,6 +65,8 @@ class PPESolver:
         self._since_setup = None
         self._setup_its = None
         self.setups = 0
+        self.fallbacks = 0
+        self._fallback = None
 
     def options_used(self):
         """The PETSc options of the PPE actually in effect (for provenance)."""
@@ -97,6 +101,32 @@ class PPESolver:
         self.ksp.solve(b, x)
         reason = self.ksp.getConvergedReason()
         its = self.ksp.getIterationNumber()
+        if reason < 0 and reuse:
+            # the reused preconditioner no longer fits: rebuild it and solve again
+            self.ksp.getPC().setReusePreconditioner(False)
+            self.ksp.setOperators(A)
+            x.setArray(guess)
+            self.ksp.solve(b, x)
+            reason = self.ksp.getConvergedReason()
+            its += self.ksp.getIterationNumber()
+            reuse = False
+        if reason < 0:
+            # last resort: GMRES with block-Jacobi ILU, which needs neither symmetry nor
+            # definiteness (a pocket of water cut off under the slide can make CG + GAMG fail)
+            if self._fallback is None:
+                self._fallback = PETSc.KSP().create(comm=self.comm)
+                self._fallback.setType("gmres")
+                self._fallback.getPC().setType("bjacobi")
+                rtol, atol, _, _ = self.ksp.getTolerances()
+                self._fallback.setTolerances(rtol=rtol, atol=atol, max_it=2000)
+                self._fallback.setInitialGuessNonzero(True)
+            self._fallback.reset()
+            self._fallback.setOperators(A)
+            x.setArray(guess)
+            self._fallback.solve(b, x)
+            reason = self._fallback.getConvergedReason()
+            its += self._fallback.getIterationNumber()
+            self.fallbacks += 1
         p = x.getArray().copy()
         A.destroy()
         b.destroy()

@@ -34,12 +34,15 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
         m11 = 0.0
         gx = 0.0
         gy = 0.0
+        n_fluid = 0
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
             s += m[j] * w(r_ij, h, kernel)
+            if kind[j] == 0:
+                n_fluid += 1
             if j == i or r_ij == 0.0:
                 continue
             v_j = m[j] / rho0
@@ -54,20 +57,38 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
             m11 -= f * y_ij * y_ij
         rho[i] = s
         div_r[i] = d
-        det = m00 * m11 - m01 * m10
-        if abs(det) > 0.25:
-            L[i, 0, 0] = m11 / det
-            L[i, 0, 1] = -m01 / det
-            L[i, 1, 0] = -m10 / det
-            L[i, 1, 1] = m00 / det
+        # M is symmetric (grad W is along x_ij): invert it with its eigenvalues clipped at 1/2,
+        # so that a sparse neighbourhood (spray, a lone particle at a wall) cannot amplify the
+        # gradient more than twofold; a flat free surface (eigenvalues ~0.5-0.6) is unchanged
+        tr = m00 + m11
+        det = m00 * m11 - m01 * m01
+        disc = np.sqrt(max(0.25 * tr * tr - det, 0.0))
+        l1 = 0.5 * tr + disc
+        l2 = 0.5 * tr - disc
+        if disc > 1e-12 * max(abs(tr), 1e-300):
+            if abs(m01) > 1e-14 * max(abs(l1), 1e-300):
+                ex, ey = l1 - m11, m01
+            else:
+                ex, ey = (1.0, 0.0) if m00 >= m11 else (0.0, 1.0)
+            nrm = np.sqrt(ex * ex + ey * ey)
+            ex /= nrm
+            ey /= nrm
         else:
-            L[i, 0, 0] = 1.0
-            L[i, 1, 1] = 1.0
+            ex, ey = 1.0, 0.0
+        i1 = 1.0 / max(l1, 0.5)
+        i2 = 1.0 / max(l2, 0.5)
+        # L = i1 e e^T + i2 f f^T with f = (-ey, ex)
+        L[i, 0, 0] = i1 * ex * ex + i2 * ey * ey
+        L[i, 0, 1] = (i1 - i2) * ex * ey
+        L[i, 1, 0] = L[i, 0, 1]
+        L[i, 1, 1] = i1 * ey * ey + i2 * ex * ex
         g = np.sqrt(gx * gx + gy * gy)
         if g > 0.0:
             normal[i, 0] = -gx / g
             normal[i, 1] = -gy / g
-        if kind[i] == 0 and d < fs_threshold:
+        if kind[i] == 0 and (d < fs_threshold or n_fluid < 6):
+            # (spray: a particle with fewer than 5 fluid neighbours is free surface whatever
+            # the walls around it say; its PPE row would otherwise have no diagonal)
             fs[i] = 1
         elif kind[i] == 0 and d < 1.9 and g > 0.0:
             # scan cone (after Marrone et al. 2010, Comput. Methods Appl. Mech. Eng. 199): a

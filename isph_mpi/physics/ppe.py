@@ -18,16 +18,17 @@ with unit normal ``n_j`` (pointing into the fluid) the pair uses ``p_j = p_i - G
 first-order extension of the fluid pressure into the wall (after the fixed-ghost / local
 mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradient
 
-    G_ij = rho0 [ min((u*_i - u_j) . n_j, 0) / dt ] n_j  +  rho0 lambda_i (g - a_j)_tangential
+    G_ij = rho0 [ (u*_i - u_j) . n_j / dt ] n_j  +  rho0 (g - a_j)_tangential
 
 Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
 (so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, DESIGN.md
-section 3), applied one-sidedly: only fluid approaching the wall is pushed back; fluid leaving
-it is not held by suction (without the clamp a jet leaving the wall after the dam-break impact
-was pulled back with large negative pressures and the run blew up). Its tangential part is the
-hydrostatic estimate scaled by ``lambda_i`` in [0, 1] from the fluid particle's lagged
-acceleration (1 at rest, 0 in free fall): a plain hydrostatic extension cancels gravity for a
-jet running up a wall and pulled it up the wall. The term ``b_ij G_ij . x_ij`` is
+section 3). An extension that would be negative is a point of zero (air) pressure instead, so
+water leaves a wall only where its pressure falls to zero (a jet after an impact, a wall above
+the water line), and a submerged slide drags the water behind it as long as the pressure there
+stays positive. The choice is made with the last pressure of ``i`` in the PPE, so the system
+stays linear. (A negative extension sucked the water's edge up a beach at 9 m/s; a one-sided
+normal term instead let the water separate from the top of the sliding wedge.)
+Its tangential part is the hydrostatic estimate. The term ``b_ij G_ij . x_ij`` is
 known and moves to the right-hand side. The matrix couples fluid particles only,
 so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
 columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
@@ -99,29 +100,25 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_
 def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
-    ``g_minus_a[i]`` is the fluid particle's lagged ``g - a_i`` (its last pressure gradient over
-    rho0): its tangential part is ``lambda_i g_t`` with ``lambda_i = clip((g - a_i).g/|g|^2, 0, 1)``,
-    1 for water at rest (hydrostatic), 0 for water in free fall along the wall (a jet), never more
-    than hydrostatic (no feedback that would pull water up a wall).
+    ``g_minus_a[j]`` is gravity minus the boundary's acceleration. (Scaling the tangential part
+    by the fluid particle's lagged acceleration, to stop jets being held up by a hydrostatic
+    extension, fed acceleration noise back into the wall pressure and made the water at the
+    walls of the Heinrich flume boil; it was removed.)
     """
     nx = normal[j, 0]
     ny = normal[j, 1]
-    un = min(((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt, 0.0)
-    gx0 = g_minus_a[j, 0]  # boundary entries hold g itself minus the wall acceleration
+    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
+    gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
-    g2 = gx0 * gx0 + gy0 * gy0
-    lam = 0.0
-    if g2 > 0.0:
-        lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     gn = gx0 * nx + gy0 * ny
-    gx = un * nx + lam * (gx0 - gn * nx)
-    gy = un * ny + lam * (gy0 - gn * ny)
+    gx = un * nx + (gx0 - gn * nx)
+    gy = un * ny + (gy0 - gn * ny)
     return rho0 * (gx * x_ij + gy * y_ij)
 
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+                 grad_p_lag, p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -139,6 +136,8 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     dt : time step (s).
     grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
         first-moment correction of the Laplacian (see the module docstring).
+    p_lag : (n_local,) last pressure of owned particles: a Neumann pair whose extension would be
+        negative (a wall point above the water) is a point of zero (air) pressure instead.
 
     Returns
     -------
@@ -190,7 +189,11 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             my += b * y_ij
             if kind[j] != 0:
                 # Neumann pair: b (p_i - p_j) is known
-                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
+                dp = neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
+                if p_lag[i] - dp < 0.0:
+                    vals[diag] += b  # the wall point is in the air: p_j = 0
+                else:
+                    r -= b * dp
                 continue
             vals[diag] += b
             if fs[j] == 1:
@@ -200,6 +203,10 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                 vals[nnz] = -b
                 nnz += 1
         rhs[row] = r + mx * grad_p_lag[i, 0] + my * grad_p_lag[i, 1]
+        # A fluid pocket cut off from the free surface (water trapped under a slide) has no
+        # Dirichlet row and a singular block; a relative diagonal shift of 1e-6 (an artificial
+        # compressibility far below anything the flow feels) keeps the matrix definite.
+        vals[diag] *= 1.0 + 1e-6
         # insertion sort of the row by column id (PETSc's CSR preallocation wants sorted rows)
         for a in range(start + 1, nnz):
             c = cols[a]
@@ -233,7 +240,7 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             wij = w(np.sqrt(x_ij * x_ij + y_ij * y_ij), h, kernel)
-            s += wij * (p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt))
+            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt), 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
     return out

@@ -1,0 +1,160 @@
+"""In-run series: free-surface gauges, run-up on a beach, slide motion (CSV files in the output folder).
+
+All three are correct on any number of ranks: each rank evaluates the kernel-smoothed fluid
+indicator (:mod:`isph_mpi.physics.indicator`) at the sample points inside its own slab, from its
+owned and halo particles, and the results are combined with one reduction.
+
+* Gauge elevation at ``x_g``: the highest point of the vertical line through ``x_g`` where the
+  indicator is at least 1/2 (sampled every dx/4 and refined by linear interpolation), minus the
+  still-water level y = 0 (DESIGN.md section 3).
+* Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
+  indicator is at least 1/2; reported as its height above the SWL and its distance along the
+  beach from the beach's lower end.
+
+Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
+"""
+from __future__ import annotations
+
+import numpy as np
+from mpi4py import MPI
+
+from .parallel.decomposition import Halo
+from .physics.indicator import fluid_indicator
+
+
+class Monitors:
+    def __init__(self, sim, out_dir, provenance_line=""):
+        self.sim = sim
+        self.case = sim.case
+        self.comm = sim.comm
+        self.out = out_dir
+        self.files = {}
+        self.next_t = self.case.start_s
+        self.header = provenance_line
+        c = self.case
+        if self.comm.Get_rank() == 0 and out_dir is not None:
+            if c.gauges:
+                self._open("gauges.csv", "time_s," + ",".join(f"{g.name}_eta_m" for g in c.gauges))
+            if c.runup_beach_m:
+                self._open("runup.csv", "time_s,runup_m,distance_along_beach_m")
+            if c.slides:
+                cols = []
+                for sl in c.slides:
+                    n = sl.name
+                    cols += [f"{n}_s_m", f"{n}_v_m_s", f"{n}_a_m_s2", f"{n}_force_along_N_per_m",
+                             f"{n}_force_normal_N_per_m"]
+                self._open("slide.csv", "time_s," + ",".join(cols))
+
+    def _open(self, name, header):
+        fh = open(self.out / name, "w")
+        if self.header:
+            fh.write(f"# {self.header}\n")
+        fh.write(header + "\n")
+        fh.flush()
+        self.files[name] = fh
+
+    def due(self):
+        return self.sim.t >= self.next_t - 1e-12
+
+    def sample(self, force=False):
+        """Sample everything if the interval has passed (or ``force``); returns the values."""
+        if not (force or self.due()):
+            return None
+        sim = self.sim
+        vals = {}
+        if self.case.gauges or self.case.runup_beach_m:
+            o = sim.owned
+            halo = Halo(self.comm, sim.cuts, o.x, 2.0 * sim.h)
+            hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
+            x_all = np.concatenate([o.x, hx])
+            m_all = np.concatenate([o.m, hm])
+            k_all = np.concatenate([o.kind, hk])
+            if self.case.gauges:
+                vals["gauges"] = self.gauges(x_all, m_all, k_all)
+            if self.case.runup_beach_m:
+                vals["runup"] = self.runup(x_all, m_all, k_all)
+        if self.case.slides:
+            row = []
+            for motion in sim.slides:
+                st = motion.state
+                f = np.asarray(st.force)
+                row += [st.s, st.v, st.a, float(f @ motion.t_hat), float(f @ motion.n_hat)]
+            vals["slide"] = row
+        if self.comm.Get_rank() == 0 and self.files:
+            t = f"{sim.t:.6f}"
+            if "gauges" in vals:
+                self._line("gauges.csv", [t] + [f"{v:.6f}" for v in vals["gauges"]])
+            if "runup" in vals:
+                self._line("runup.csv", [t] + [f"{v:.6f}" for v in vals["runup"]])
+            if "slide" in vals:
+                self._line("slide.csv", [t] + [f"{v:.6g}" for v in vals["slide"]])
+        while self.next_t <= sim.t + 1e-12:
+            self.next_t += self.case.gauge_interval_s
+        return vals
+
+    def _line(self, name, items):
+        fh = self.files[name]
+        fh.write(",".join(items) + "\n")
+        fh.flush()
+
+    def close(self):
+        for fh in self.files.values():
+            fh.close()
+        self.files = {}
+
+    # ---------------------------------------------------------------------------------------
+    def _mine(self, xs):
+        """Which sample x positions lie in this rank's slab."""
+        sim = self.sim
+        return (xs >= sim.cuts[sim.rank]) & (xs < sim.cuts[sim.rank + 1])
+
+    def gauges(self, x_all, m_all, k_all):
+        sim = self.sim
+        step = 0.25 * sim.dx
+        y0, y1 = self.case.domain_box_m[2], self.case.domain_box_m[3]
+        ys = np.arange(y0, y1, step)
+        out = np.full(len(self.case.gauges), -np.inf)
+        for k, g in enumerate(self.case.gauges):
+            if not self._mine(np.array([g.x_m]))[0]:
+                continue
+            pts = np.column_stack([np.full(len(ys), g.x_m), ys])
+            c = fluid_indicator(pts, x_all, m_all, k_all, len(x_all), sim.h, sim.kernel, sim.rho0)
+            wet = np.flatnonzero(c >= 0.5)
+            if len(wet) == 0:
+                out[k] = np.nan
+                continue
+            top = wet[-1]
+            if top + 1 < len(ys):  # interpolate the crossing of 1/2
+                c0, c1 = c[top], c[top + 1]
+                out[k] = ys[top] + step * (c0 - 0.5) / (c0 - c1)
+            else:
+                out[k] = ys[top]
+        res = np.empty_like(out)
+        self.comm.Allreduce(np.nan_to_num(out, nan=-1e30, neginf=-np.inf), res, op=MPI.MAX)
+        return np.where(res < -1e29, np.nan, res)
+
+    def runup(self, x_all, m_all, k_all):
+        sim = self.sim
+        (xa, ya), (xb, yb) = self.case.runup_beach_m
+        a, b = np.array([xa, ya]), np.array([xb, yb])
+        if ya < yb:  # a = upper end
+            a, b = b, a
+        length = np.linalg.norm(b - a)
+        t_hat = (b - a) / length  # down the beach
+        n_up = np.array([-t_hat[1], t_hat[0]])
+        if n_up[1] < 0:
+            n_up = -n_up
+        s = np.arange(0.0, length, 0.25 * sim.dx)
+        pts = a + s[:, None] * t_hat + 0.5 * sim.dx * n_up
+        mine = self._mine(pts[:, 0])
+        best = np.inf
+        if mine.any():
+            c = fluid_indicator(pts[mine], x_all, m_all, k_all, len(x_all), sim.h, sim.kernel, sim.rho0)
+            wet = np.flatnonzero(c >= 0.5)
+            if len(wet):
+                best = s[mine][wet[0]]
+        best = self.comm.allreduce(best, op=MPI.MIN)
+        if not np.isfinite(best):
+            return [np.nan, np.nan]
+        edge = a + best * t_hat
+        return [float(edge[1]), float(length - best)]

@@ -1,0 +1,171 @@
+"""Rigid slides: one degree of freedom along a straight incline (DESIGN.md section 2).
+
+The slide is a set of boundary particles (kind 2) that translate rigidly by ``s(t)`` along the
+unit vector ``t_hat`` pointing down the incline. Its state ``(s, s_dot, s_ddot)`` is global: every
+rank holds the same copy and advances it identically from globally reduced forces.
+
+Motions
+-------
+* ``lncosh``: ``s = s0 ln cosh(t/t0)``, ``t0 = u_t/a0``, ``s0 = u_t^2/a0``,
+  ``a0 = g sin(theta) (gamma - 1)/(gamma + C_m)`` (Watts 1998; Grilli & Watts 2005), stopping
+  at ``stop_distance_m``.
+* ``table``: displacement against time from a two-column file or an inline list, linearly
+  interpolated (velocity and acceleration from the interpolant's slopes).
+* ``free``: ``m s'' = m g sin(theta) - F_friction + F_fluid . t_hat`` with Coulomb friction
+  ``mu N``, ``N = m g cos(theta) - F_fluid . n_hat >= 0`` (``n_hat`` the incline's outward normal),
+  static when the driving force is below ``mu N``, and a stop at ``stop_distance_m``: the slide
+  brakes with ``stop_deceleration_m_s2`` (default 10 m/s2, about g) so that it comes to rest
+  exactly there (an instant stop from 1.2 m/s threw water particles off at 10 m/s; 0 gives
+  the instant stop). The fluid
+  force is the pressure integrated over the slide's surface (buoyancy comes out of it) from the
+  last solved pressure (explicit, lagged one step); the viscous shear force (nu = 1e-6 m2/s) is
+  left out.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from .physics.kernels import w
+from .physics.ppe import neumann_dp
+
+
+@dataclass
+class SlideState:
+    s: float = 0.0
+    v: float = 0.0
+    a: float = 0.0
+    stopped: bool = False
+    force: tuple = (0.0, 0.0)  # fluid force on the slide (N per m of width), x and y
+
+    def as_array(self):
+        return np.array([self.s, self.v, self.a, float(self.stopped), *self.force])
+
+    @classmethod
+    def from_array(cls, a):
+        return cls(float(a[0]), float(a[1]), float(a[2]), bool(a[3]), (float(a[4]), float(a[5])))
+
+
+class SlideMotion:
+    """Kinematics of one slide; ``advance(t, dt, force)`` returns the state at ``t + dt``."""
+
+    def __init__(self, spec, gravity):
+        self.spec = spec
+        d = np.asarray(spec.direction, dtype=float)
+        self.t_hat = d / np.linalg.norm(d)
+        g = np.asarray(gravity, dtype=float)
+        self.g = g
+        self.g_along = float(g @ self.t_hat)  # g sin(theta)
+        # outward normal of the incline (away from it, into the slide): the side opposite gravity
+        n = np.array([-self.t_hat[1], self.t_hat[0]])
+        if n @ g > 0:
+            n = -n
+        self.n_hat = n
+        self.g_normal = float(-(g @ n))  # g cos(theta) > 0
+        self.mass = spec.density_kg_m3 * spec.area_m2  # kg per m of width
+        self.state = SlideState()
+        if spec.motion == "table":
+            self._t, self._s = np.asarray(spec.table[0], float), np.asarray(spec.table[1], float)
+
+    def _prescribed(self, t):
+        sp = self.spec
+        if sp.motion == "lncosh":
+            a0 = self.g_along * (sp.density_ratio - 1.0) / (sp.density_ratio + sp.added_mass_coefficient)
+            ut = sp.terminal_velocity_m_s
+            t0, s0 = ut / a0, ut * ut / a0
+            s = s0 * math.log(math.cosh(t / t0))
+            v = ut * math.tanh(t / t0)
+            a = a0 / math.cosh(t / t0) ** 2
+        else:
+            tt, ss = self._t, self._s
+            if t <= tt[0]:
+                return float(ss[0]), 0.0, 0.0
+            if t >= tt[-1]:
+                return float(ss[-1]), 0.0, 0.0
+            k = int(np.searchsorted(tt, t, side="right")) - 1
+            k = min(max(k, 0), len(tt) - 2)
+            v = (ss[k + 1] - ss[k]) / (tt[k + 1] - tt[k])
+            s = ss[k] + v * (t - tt[k])
+            # acceleration: slope change between neighbouring intervals, spread over the interval
+            if 0 < k < len(tt) - 2:
+                vp = (ss[k] - ss[k - 1]) / (tt[k] - tt[k - 1])
+                vn = (ss[k + 2] - ss[k + 1]) / (tt[k + 2] - tt[k + 1])
+                a = (vn - vp) / (tt[k + 2] - tt[k - 1]) * 2.0 if tt[k + 2] > tt[k - 1] else 0.0
+            else:
+                a = 0.0
+        if s >= sp.stop_distance_m:
+            return sp.stop_distance_m, 0.0, 0.0
+        return s, v, a
+
+    def advance(self, t, dt, force):
+        """State at ``t + dt`` given the fluid force (N/m, vector) from the last solve."""
+        st = self._advance(t, dt, force)
+        self.peak_speed = max(getattr(self, "peak_speed", 0.0), abs(st.v))
+        if st.stopped and getattr(self, "stop_time", None) is None:
+            self.stop_time = t + dt
+        return st
+
+    def _advance(self, t, dt, force):
+        st = self.state
+        if self.spec.motion != "free":
+            s, v, a = self._prescribed(t + dt)
+            self.state = SlideState(s, v, a, s >= self.spec.stop_distance_m, tuple(force))
+            return self.state
+        if st.stopped:
+            self.state = SlideState(st.s, 0.0, 0.0, True, tuple(force))
+            return self.state
+        f = np.asarray(force, dtype=float)
+        m = self.mass
+        drive = m * self.g_along + float(f @ self.t_hat)
+        normal = max(m * self.g_normal - float(f @ self.n_hat), 0.0)
+        friction = self.spec.friction_coefficient * normal
+        if st.v <= 0.0 and drive <= friction:
+            a = 0.0  # held by static friction
+        else:
+            a = (drive - friction * (1.0 if st.v >= 0 else -1.0)) / m
+        # braking: a constant deceleration that brings the slide to rest exactly at the stop
+        remaining = self.spec.stop_distance_m - st.s
+        brake = self.spec.stop_deceleration_m_s2
+        if st.v > 0.0 and brake > 0.0 and st.v * st.v >= 2.0 * brake * remaining:
+            a = -st.v * st.v / (2.0 * max(remaining, 1e-12))
+        v = st.v + dt * a
+        s = st.s + dt * v  # semi-implicit Euler
+        stopped = False
+        if s >= self.spec.stop_distance_m or (v <= 0.0 and a < 0.0):
+            s, v, stopped = min(s, self.spec.stop_distance_m), 0.0, True
+        self.state = SlideState(s, v, a, stopped, tuple(force))
+        return self.state
+
+
+@nb.njit(cache=True)
+def surface_pressure_force(x, p, kind, body, normal, wall_dist, g_minus_a, u_star, nbr_ptr, nbr_idx, n_local,
+                           h, kernel, rho0, dt, ds, body_id):
+    """Pressure force (N/m) of the fluid on the owned particles of slide ``body_id`` that form
+    its surface (first layer, ``wall_dist < ds``): ``-sum p_face n ds`` with the face pressure the
+    Shepard average over fluid neighbours of the Neumann extension evaluated on the face."""
+    fx = 0.0
+    fy = 0.0
+    for j in range(n_local):
+        if body[j] != body_id or wall_dist[j] >= 0.6 * ds:
+            continue
+        face_x = x[j, 0] + wall_dist[j] * normal[j, 0]
+        face_y = x[j, 1] + wall_dist[j] * normal[j, 1]
+        s = 0.0
+        ws = 0.0
+        for k in range(nbr_ptr[j], nbr_ptr[j + 1]):
+            i = nbr_idx[k]
+            if kind[i] != 0:
+                continue
+            x_if = x[i, 0] - face_x
+            y_if = x[i, 1] - face_y
+            wij = w(np.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2), h, kernel)
+            s += wij * max(p[i] - neumann_dp(i, j, x_if, y_if, u_star, g_minus_a, normal, rho0, dt), 0.0)
+            ws += wij
+        if ws > 0.0:
+            pf = max(s / ws, 0.0)
+            fx -= pf * normal[j, 0] * ds
+            fy -= pf * normal[j, 1] * ds
+    return fx, fy
