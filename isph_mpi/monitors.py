@@ -4,9 +4,10 @@ All three are correct on any number of ranks: each rank evaluates the kernel-smo
 indicator (:mod:`isph_mpi.physics.indicator`) at the sample points inside its own slab, from its
 owned and halo particles, and the results are combined with one reduction.
 
-* Gauge elevation at ``x_g``: the highest point of the vertical line through ``x_g`` where the
-  indicator is at least 1/2 (sampled every dx/4 and refined by linear interpolation), minus the
-  still-water level y = 0 (DESIGN.md section 3).
+* Gauge elevation at ``x_g``: going up the vertical line through ``x_g`` from the bed, the point
+  where the indicator first drops through 1/2 (sampled every dx/4, refined by linear
+  interpolation; spray above the water column does not count), minus the still-water level
+  y = 0 (DESIGN.md section 3).
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the
   beach from the beach's lower end.
@@ -123,7 +124,10 @@ class Monitors:
             if len(wet) == 0:
                 out[k] = np.nan
                 continue
-            top = wet[-1]
+            # the top of the water column standing on the bed: the first drop through 1/2 above
+            # the lowest wet point (spray and droplets above it do not count)
+            dry_above = np.flatnonzero(c[wet[0]:] < 0.5)
+            top = wet[0] + (dry_above[0] - 1 if len(dry_above) else len(c) - 1 - wet[0])
             if top + 1 < len(ys):  # interpolate the crossing of 1/2
                 c0, c1 = c[top], c[top + 1]
                 out[k] = ys[top] + step * (c0 - 0.5) / (c0 - c1)

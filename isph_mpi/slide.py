@@ -141,6 +141,68 @@ class SlideMotion:
 
 
 @nb.njit(cache=True)
+def face_pressure(points, normals, x, p, u_star, kind, n_all, h, kernel, rho0, dt, g_minus_a, u_body):
+    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h of
+    the Neumann extension of their pressure to the point (see :func:`isph_mpi.physics.ppe.neumann_dp`),
+    clamped at 0; points with no fluid near them (dry) get 0.
+
+    ``normals`` point out of the body, ``g_minus_a`` is g minus the body's acceleration and
+    ``u_body`` its velocity (both 2-vectors)."""
+    out = np.zeros(len(points))
+    radius = 2.0 * h
+    for q in range(len(points)):
+        nx = normals[q, 0]
+        ny = normals[q, 1]
+        gn = g_minus_a[0] * nx + g_minus_a[1] * ny
+        s = 0.0
+        ws = 0.0
+        for i in range(n_all):
+            if kind[i] != 0:
+                continue
+            x_iq = x[i, 0] - points[q, 0]
+            y_iq = x[i, 1] - points[q, 1]
+            r = np.sqrt(x_iq * x_iq + y_iq * y_iq)
+            if r >= radius:
+                continue
+            un = ((u_star[i, 0] - u_body[0]) * nx + (u_star[i, 1] - u_body[1]) * ny) / dt
+            gx = un * nx + (g_minus_a[0] - gn * nx)
+            gy = un * ny + (g_minus_a[1] - gn * ny)
+            wiq = w(r, h, kernel)
+            s += wiq * max(p[i] - rho0 * (gx * x_iq + gy * y_iq), 0.0)
+            ws += wiq
+        if ws > 0.0:
+            out[q] = s / ws
+    return out
+
+
+def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi):
+    """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
+    about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
+    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
+    poly = np.asarray(motion.spec.polygon_m, dtype=float) + motion.state.s * motion.t_hat
+    area = 0.5 * np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
+    pts, nrm, dss = [], [], []
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        length = float(np.linalg.norm(b - a))
+        k = max(1, int(round(length / sim.dx)))
+        t = (np.arange(k) + 0.5) / k
+        d = (b - a) / length
+        n_out = np.array([d[1], -d[0]]) if area > 0 else np.array([-d[1], d[0]])
+        pts.append(a + t[:, None] * (b - a))
+        nrm.append(np.tile(n_out, (k, 1)))
+        dss.append(np.full(k, length / k))
+    pts, nrm, dss = np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
+    mine = (pts[:, 0] >= lo) & (pts[:, 0] < hi)
+    if not mine.any():
+        return np.zeros(2)
+    fl = kind_all == 0
+    st = motion.state
+    pf = face_pressure(pts[mine], nrm[mine], x_all[fl], p_all[fl], u_all[fl], kind_all[fl], int(fl.sum()),
+                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat)
+    return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)
+
+
+@nb.njit(cache=True)
 def surface_pressure_force(x, p, kind, body, normal, wall_dist, g_minus_a, u_star, nbr_ptr, nbr_idx, n_local,
                            h, kernel, rho0, dt, ds, body_id):
     """Pressure force (N/m) of the fluid on the owned particles of slide ``body_id`` that form

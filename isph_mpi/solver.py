@@ -31,7 +31,7 @@ from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_so
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
 from .physics.viscosity import viscous_acceleration
-from .slide import surface_pressure_force
+from .slide import body_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
@@ -111,7 +111,7 @@ def generate_particles(case):
         out = np.zeros(len(p), dtype=bool)
         for sl, outline in zip(case.slides, outlines):
             out |= geometry._inside_polygon(p, sl.polygon_m)
-            out |= geometry.signed_wall_distance(p, [outline]) < 0.5 * dx - 1e-6 * dx
+            out |= np.abs(geometry.signed_wall_distance(p, [outline])) < 0.5 * dx - 1e-6 * dx
         return out
 
     fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None)
@@ -196,11 +196,19 @@ class Simulation:
             self.cuts = cuts
             from .parallel.decomposition import owner_of
 
+            # hydrostatic start: the still-water pressure under the top of each water box (the
+            # warm start of the first PPE and the lagged pressure of the wall pairs' air test)
+            p0 = np.zeros(n)
+            gmag = float(np.linalg.norm(self.g))
+            for wat in self.case.water:
+                xa, xb, ya, yb = wat.box_m
+                inbox = (kind == FLUID) & (x[:, 0] >= xa) & (x[:, 0] <= xb) & (x[:, 1] >= ya) & (x[:, 1] <= yb)
+                p0[inbox] = np.maximum(p0[inbox], self.rho0 * gmag * (yb - x[inbox, 1]))
             mine = owner_of(cuts, x[:, 0]) == self.rank
             n_l = int(mine.sum())
             z2 = np.zeros((n_l, 2))
             self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
-                               m=np.full(n_l, mass), p=np.zeros(n_l), rho=np.full(n_l, self.rho0),
+                               m=np.full(n_l, mass), p=p0[mine].copy(), rho=np.full(n_l, self.rho0),
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
                                nw=normal[mine].copy(), wd=wall_dist[mine].copy(), body=body[mine].copy())
             del x, kind, gid
@@ -356,22 +364,10 @@ class Simulation:
                 v_new[sel] = v_star[sel]
         if self.slides:
             with T("slide"):
-                body_all = np.concatenate([o.body, np.full(n_all - n, -1, np.int64)])
-                for k in range(len(self.slides)):
-                    f = surface_pressure_force(xs_all, p_all, kind_all, body_all, nw_all, wd_all, g_minus_a, vs_all,
-                                               ptr, idx, n, h, kern, rho0, dt, self.dx, k)
-                    self.slide_force[k] = tuple(self.comm.allreduce(np.array(f), op=MPI.SUM))
-
-        # 8. shifting
-        with T("shifting"):
-            if c.shifting_coefficient > 0:
-                fs_all = np.concatenate([fs, hfs])
-                dr = shifting_displacement(xs_all, v_new,
-                                           m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
-                                           self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
-                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_c, L, ptr, idx, n, h, kern)
-                x_new += dr
-                v_new += np.einsum("iab,ib->ia", grad_u, dr)
+                lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
+                for k, motion in enumerate(self.slides):
+                    f = body_pressure_force(motion, xs_all, p_all, vs_all, kind_all, self, dt, lo, hi)
+                    self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
         if c.max_speed_m_s > 0:
             # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is slowed

@@ -1,0 +1,121 @@
+"""Rigid slides: prescribed motion, free motion in air, buoyancy in still water."""
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from helpers import ROOT
+from isph_mpi.case import parse_case
+from isph_mpi.slide import SlideMotion
+from isph_mpi.solver import FLUID, SLIDE, Simulation
+
+G = 9.81
+
+
+def _case(slide_block, water="box_m = [0.0, 2.0, -1.0, 0.0]", extra="", spacing=0.02, end=0.2):
+    text = f"""
+[case]
+name = "slide_test"
+[time]
+end_s = {end}
+dt_max_s = 0.002
+[particles]
+spacing_m = {spacing}
+[domain]
+box_m = [-0.2, 2.2, -1.2, 1.0]
+[[walls]]
+name = "tank"
+points_m = [[0.0, 0.5], [0.0, -1.0], [2.0, -1.0], [2.0, 0.5]]
+[[water]]
+name = "water"
+{water}
+[[slides]]
+{slide_block}
+{extra}
+"""
+    return parse_case(text, ROOT / "runs" / "inline.toml")
+
+
+WEDGE = """name = "wedge"
+polygon_m = [[0.5, -0.3], [0.9, -0.3], [0.9, -0.7]]
+direction = [1.0, -1.0]
+density_kg_m3 = 2000.0
+stop_distance_m = 0.2
+"""
+
+
+def test_prescribed_table_is_reproduced():
+    table = "[[0.0, 0.0], [0.1, 0.002], [0.2, 0.01], [0.3, 0.03], [0.4, 0.05]]"
+    c = _case(WEDGE + f'motion = "table"\ntable_s_m = {table}\n')
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    t, s = np.array(c.slides[0].table)
+    for tk, sk in zip(t[1:], s[1:]):
+        st = m.advance(tk - 0.01, 0.01, (0.0, 0.0))
+        assert st.s == pytest.approx(sk, abs=1e-12)
+    st = m.advance(0.25, 0.0, (0.0, 0.0))
+    assert st.s == pytest.approx(0.02, abs=1e-12) and st.v == pytest.approx(0.2, rel=1e-12)
+
+
+def test_lncosh_law():
+    c = _case(WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 2.0")
+              + 'motion = "lncosh"\nterminal_velocity_m_s = 1.5\nadded_mass_coefficient = 1.0\n')
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    a0 = G * math.sin(math.pi / 4) * (2.0 - 1.0) / (2.0 + 1.0)
+    t0, s0 = 1.5 / a0, 1.5 ** 2 / a0
+    for t in [0.1, 0.5, 1.0]:
+        st = m.advance(t, 0.0, (0.0, 0.0))
+        assert st.s == pytest.approx(s0 * math.log(math.cosh(t / t0)), rel=1e-12)
+        assert st.v == pytest.approx(1.5 * math.tanh(t / t0), rel=1e-12)
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.3])
+def test_free_slide_in_air_follows_gravity_and_friction(comm, mu):
+    """No water touches the wedge: s = g (sin t - mu cos t) t^2 / 2 (semi-implicit Euler: exact
+    velocities, positions to O(dt))."""
+    block = WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 0.5") + f'motion = "free"\nfriction_coefficient = {mu}\n'
+    c = _case(block, water="box_m = [1.5, 2.0, -1.0, -0.8]")
+    sim = Simulation(c, comm)
+    sim.initialise()
+    from helpers import run_to
+
+    x0 = np.concatenate(comm.allgather(sim.owned.x[sim.owned.kind == SLIDE]))
+    run_to(sim, 0.2)
+    a = G * (math.sin(math.pi / 4) - mu * math.cos(math.pi / 4))
+    st = sim.slides[0].state
+    assert st.a == pytest.approx(a, rel=1e-9)
+    assert st.v == pytest.approx(a * 0.2, rel=1e-9)
+    assert st.s == pytest.approx(0.5 * a * 0.2 ** 2, rel=0.05)
+    x1 = np.concatenate(comm.allgather(sim.owned.x[sim.owned.kind == SLIDE]))
+    # the particles moved rigidly by s along the incline
+    shift = st.s * np.array([1.0, -1.0]) / math.sqrt(2)
+    assert np.allclose(np.sort(x1, axis=0), np.sort(x0 + shift, axis=0), atol=1e-9)
+
+
+def _buoyancy(comm, t_end):
+    block = WEDGE + 'motion = "table"\ntable_s_m = [[0.0, 0.0], [10.0, 0.0]]\n'
+    c = _case(block, end=t_end)
+    sim = Simulation(c, comm)
+    sim.initialise()
+    from helpers import run_to
+
+    run_to(sim, t_end)
+    fx, fy = sim.slide_force[0]
+    return fx, fy, 1000.0 * G * c.slides[0].area_m2
+
+
+def test_buoyancy_of_a_slide_at_rest(comm):
+    """A wedge held at rest (table motion, s = 0) in still water: the fluid force is rho0 g V up.
+
+    The face pressure is extrapolated from the fluid within 2h (first order): measured -4.7 %
+    at dx = 2 cm and +3.3 % at dx = 1 cm after 0.02 s, hence 6 % here at 2 cm."""
+    fx, fy, b = _buoyancy(comm, 0.02)
+    assert fy == pytest.approx(b, rel=0.06), (fx, fy, b)
+    assert abs(fx) < 0.08 * b
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the still water at the wedge's acute corners "
+                   "drifts; after 0.1 s the buoyancy reads (-192, 616) N/m instead of (0, 785)")
+def test_buoyancy_stays_after_a_tenth_of_a_second(comm):
+    fx, fy, b = _buoyancy(comm, 0.1)
+    assert fy == pytest.approx(b, rel=0.06) and abs(fx) < 0.08 * b
