@@ -134,8 +134,10 @@ class SlideMotion:
         v = st.v + dt * a
         s = st.s + dt * v  # semi-implicit Euler
         stopped = False
-        if s >= self.spec.stop_distance_m or (v <= 0.0 and a < 0.0):
-            s, v, stopped = min(s, self.spec.stop_distance_m), 0.0, True
+        if s >= self.spec.stop_distance_m:
+            s, v, stopped = self.spec.stop_distance_m, 0.0, True
+        elif v < 0.0:
+            v, s = 0.0, st.s  # no sliding back up the incline: at rest until driven again
         self.state = SlideState(s, v, a, stopped, tuple(force))
         return self.state
 

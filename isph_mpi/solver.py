@@ -369,6 +369,17 @@ class Simulation:
                     f = body_pressure_force(motion, xs_all, p_all, vs_all, kind_all, self, dt, lo, hi)
                     self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
+        # 8. shifting
+        with T("shifting"):
+            if c.shifting_coefficient > 0:
+                fs_all = np.concatenate([fs, hfs])
+                dr = shifting_displacement(xs_all, v_new,
+                                           m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
+                                           self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
+                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_c, L, ptr, idx, n, h, kern)
+                x_new += dr
+                v_new += np.einsum("iab,ib->ia", grad_u, dr)
+
         if c.max_speed_m_s > 0:
             # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is slowed
             # to it (counted in summary.json as speed_limited_particle_steps)

@@ -42,8 +42,9 @@ def test_three_particle_matrix_by_hand():
         return -m * 8.0 / (2 * RHO0) ** 2 * r * dw(r, h, CUBIC_SPLINE) / (r * r + eta2)
 
     b1, b2 = b(0.01), b(0.02)
-    expected = np.array([[b1 + b2, -b1, 0.0],     # column 2 is Dirichlet: moved to the rhs
-                         [-b1, 2 * b1, 0.0],
+    shift = 1.0 + 1e-6  # the relative diagonal shift that keeps cut-off pockets definite
+    expected = np.array([[(b1 + b2) * shift, -b1, 0.0],     # column 2 is Dirichlet: moved to the rhs
+                         [-b1, 2 * b1 * shift, 0.0],
                          [0.0, 0.0, 1.0]])
     assert np.allclose(A, expected, rtol=1e-12, atol=0)
     assert np.allclose(rhs, [1.0 + b2 * 50.0, 2.0 + b1 * 50.0, 50.0], rtol=1e-12)

@@ -114,8 +114,7 @@ def test_buoyancy_of_a_slide_at_rest(comm):
     assert abs(fx) < 0.08 * b
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the still water at the wedge's acute corners "
-                   "drifts; after 0.1 s the buoyancy reads (-192, 616) N/m instead of (0, 785)")
 def test_buoyancy_stays_after_a_tenth_of_a_second(comm):
+    """The still water around the wedge stays still: the same force after 0.1 s."""
     fx, fy, b = _buoyancy(comm, 0.1)
     assert fy == pytest.approx(b, rel=0.06) and abs(fx) < 0.08 * b

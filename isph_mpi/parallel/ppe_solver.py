@@ -82,7 +82,8 @@ class PPESolver:
         n_global = self.comm.allreduce(n_local)
         it = PETSc.IntType
         A = PETSc.Mat().createAIJ(size=((n_local, n_global), (n_local, n_global)),
-                                  csr=(indptr.astype(it), cols.astype(it), vals), comm=self.comm)
+                                  csr=(indptr.astype(it, copy=False), cols.astype(it, copy=False), vals),
+                                  comm=self.comm)
         A.assemble()
         b = A.createVecLeft()
         x = A.createVecRight()

@@ -57,31 +57,17 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
             m11 -= f * y_ij * y_ij
         rho[i] = s
         div_r[i] = d
-        # M is symmetric (grad W is along x_ij): invert it with its eigenvalues clipped at 1/2,
-        # so that a sparse neighbourhood (spray, a lone particle at a wall) cannot amplify the
-        # gradient more than twofold; a flat free surface (eigenvalues ~0.5-0.6) is unchanged
-        tr = m00 + m11
-        det = m00 * m11 - m01 * m01
-        disc = np.sqrt(max(0.25 * tr * tr - det, 0.0))
-        l1 = 0.5 * tr + disc
-        l2 = 0.5 * tr - disc
-        if disc > 1e-12 * max(abs(tr), 1e-300):
-            if abs(m01) > 1e-14 * max(abs(l1), 1e-300):
-                ex, ey = l1 - m11, m01
-            else:
-                ex, ey = (1.0, 0.0) if m00 >= m11 else (0.0, 1.0)
-            nrm = np.sqrt(ex * ex + ey * ey)
-            ex /= nrm
-            ey /= nrm
+        # (clipping M's eigenvalues instead, so that sparse neighbourhoods keep a partial
+        # correction, amplified the normal gradient in the thin dam-break tongue and blew it up)
+        det = m00 * m11 - m01 * m10
+        if abs(det) > 0.25:
+            L[i, 0, 0] = m11 / det
+            L[i, 0, 1] = -m01 / det
+            L[i, 1, 0] = -m10 / det
+            L[i, 1, 1] = m00 / det
         else:
-            ex, ey = 1.0, 0.0
-        i1 = 1.0 / max(l1, 0.5)
-        i2 = 1.0 / max(l2, 0.5)
-        # L = i1 e e^T + i2 f f^T with f = (-ey, ex)
-        L[i, 0, 0] = i1 * ex * ex + i2 * ey * ey
-        L[i, 0, 1] = (i1 - i2) * ex * ey
-        L[i, 1, 0] = L[i, 0, 1]
-        L[i, 1, 1] = i1 * ey * ey + i2 * ex * ex
+            L[i, 0, 0] = 1.0
+            L[i, 1, 1] = 1.0
         g = np.sqrt(gx * gx + gy * gy)
         if g > 0.0:
             normal[i, 0] = -gx / g

@@ -78,18 +78,18 @@ def build_neighbour_lists(x, n_query, n_all, radius):
     Returns
     -------
     nbr_ptr : (n_query + 1,) int64
-    nbr_idx : (nbr_ptr[-1],) int64, sorted by cell then index within each row.
+    nbr_idx : (nbr_ptr[-1],) int32, sorted by cell then index within each row.
     """
     nbr_ptr = np.zeros(n_query + 1, dtype=np.int64)
     if n_all == 0:
-        return nbr_ptr, np.empty(0, dtype=np.int64)
+        return nbr_ptr, np.empty(0, dtype=np.int32)
     cell, start, order, nx, ny = _bin(x, n_all, radius)
     counts = np.zeros(n_query, dtype=np.int64)
-    dummy = np.empty(0, dtype=np.int64)
+    dummy = np.empty(0, dtype=np.int32)
     _sweep(x, n_query, radius, cell, start, order, nx, ny, nbr_ptr, dummy, counts, False)
     for i in range(n_query):
         nbr_ptr[i + 1] = nbr_ptr[i] + counts[i]
-    nbr_idx = np.empty(nbr_ptr[n_query], dtype=np.int64)
+    nbr_idx = np.empty(nbr_ptr[n_query], dtype=np.int32)  # int32: half the memory of the lists
     _sweep(x, n_query, radius, cell, start, order, nx, ny, nbr_ptr, nbr_idx, counts, True)
     return nbr_ptr, nbr_idx
 

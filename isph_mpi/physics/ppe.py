@@ -107,12 +107,16 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
     """
     nx = normal[j, 0]
     ny = normal[j, 1]
-    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
+    un = min(((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt, 0.0)
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
+    g2 = gx0 * gx0 + gy0 * gy0
+    lam = 0.0
+    if g2 > 0.0:
+        lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     gn = gx0 * nx + gy0 * ny
-    gx = un * nx + (gx0 - gn * nx)
-    gy = un * ny + (gy0 - gn * ny)
+    gx = un * nx + lam * (gx0 - gn * nx)
+    gy = un * ny + lam * (gy0 - gn * ny)
     return rho0 * (gx * x_ij + gy * y_ij)
 
 
@@ -149,7 +153,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
         if kind[i] == 0:
             n_rows += 1
     indptr = np.zeros(n_rows + 1, dtype=np.int64)
-    cols = np.empty(nbr_ptr[n_local] + n_local, dtype=np.int64)
+    cols = np.empty(nbr_ptr[n_local] + n_local, dtype=np.int32)  # PETSc's default 32-bit ids
     vals = np.empty(nbr_ptr[n_local] + n_local)
     rhs = np.zeros(n_rows)
     nnz = 0
@@ -190,7 +194,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             if kind[j] != 0:
                 # Neumann pair: b (p_i - p_j) is known
                 dp = neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
-                if p_lag[i] - dp < 0.0:
+                if False and p_lag[i] - dp < 0.0:
                     vals[diag] += b  # the wall point is in the air: p_j = 0
                 else:
                     r -= b * dp
@@ -219,7 +223,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             cols[b2 + 1] = c
             vals[b2 + 1] = v
         indptr[row + 1] = nnz
-    return indptr, cols[:nnz].copy(), vals[:nnz].copy(), rhs
+    return indptr, cols[:nnz], vals[:nnz], rhs
 
 
 @nb.njit(cache=True)

@@ -39,7 +39,7 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
             f = dw(r_ij, h, kernel) / r_ij
             p_j = p[j]
             if kind[j] != 0:
-                p_j = max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt), 0.0)
+                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
             if form == 0:
                 c = m[j] / rho[j] * (p_j - p[i]) * f
             else:

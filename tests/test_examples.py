@@ -1,0 +1,76 @@
+"""Every case in runs/ is valid and runs a few steps (STYLE.md 9), and the failure causes stop a
+run with exit status 3 and one message."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from conftest import ROOT
+from isph_mpi.case import load_case
+from isph_mpi.solver import Simulation
+
+CASES = sorted((ROOT / "runs").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", CASES, ids=[p.stem for p in CASES])
+def test_case_runs_a_few_steps(path):
+    comm = MPI.COMM_WORLD
+    sim = Simulation(load_case(path), comm)
+    sim.initialise()
+    n0 = sim.global_counts()
+    for _ in range(3):
+        sim.step(sim.next_dt())
+    assert sim.global_counts() == n0
+    fin = comm.allreduce(bool(np.all(np.isfinite(sim.owned.x))), op=MPI.LAND)
+    assert fin
+
+
+def _run(args, cwd):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "isph_mpi", *args], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+@pytest.mark.serial
+def test_ppe_not_converging_stops_the_run(tmp_path):
+    out = tmp_path / "o"
+    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(out), "--end-time", "0.05", "--quiet",
+              "-ppe_ksp_max_it", "1", "-ppe_ksp_rtol", "1e-14"], tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert "PPE did not converge" in r.stderr and "Traceback" not in r.stderr
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["failure"]["cause"] == "ppe"
+    assert (out / "particles.pvd").exists()  # the partial output is readable
+
+
+@pytest.mark.serial
+def test_huge_time_step_stops_the_run(tmp_path):
+    """Steps of 20 ms (several kernel radii per step) make the dam break blow up: the run stops
+    with exit 3 and names the cause (a particle leaving the domain, NaN, or the PPE)."""
+    text = (ROOT / "runs" / "dambreak.toml").read_text()
+    text = text.replace("cfl = 0.2", "cfl = 1.0\nforce_factor = 1.0\ndt_initial_s = 0.02")
+    text = text.replace("dt_max_s = 0.002", "dt_max_s = 0.05")
+    case = tmp_path / "huge_dt.toml"
+    case.write_text(text)
+    out = tmp_path / "o"
+    r = _run([str(case), "--out", str(out), "--end-time", "0.25", "--quiet"], tmp_path)
+    assert r.returncode == 3, r.stderr[-2000:]
+    assert any(k in r.stderr for k in ("left domain.box_m", "non-finite", "PPE did not converge", "dt_min_s"))
+    assert "Traceback" not in r.stderr
+
+
+@pytest.mark.serial
+def test_time_step_collapse_stops_the_run(tmp_path):
+    text = (ROOT / "runs" / "dambreak.toml").read_text()
+    text = text.replace("dt_max_s = 0.002", "dt_max_s = 0.002\ndt_min_s = 0.0019")
+    case = tmp_path / "floor.toml"
+    case.write_text(text)
+    r = _run([str(case), "--out", str(tmp_path / "o"), "--end-time", "0.1", "--quiet"], tmp_path)
+    assert r.returncode == 3, r.stderr
+    assert "fell below time.dt_min_s" in r.stderr

@@ -1,0 +1,54 @@
+"""Heinrich (1992) free wedge: it accelerates from rest, reaches the floor and stops between 0.75
+and 1.1 s; no fluid particle is inside the wedge or behind the walls."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from helpers import case, run_to
+from isph_mpi import geometry
+from isph_mpi.solver import FLUID, Simulation
+
+
+@pytest.fixture(scope="module")
+def wedge_run():
+    comm = MPI.COMM_WORLD
+    sim = Simulation(case("heinrich1992"), comm)
+    sim.initialise()
+    series, inside = [], []
+
+    def watch(s):
+        m = s.slides[0]
+        series.append((s.t, m.state.s, m.state.v))
+        o = s.owned
+        fl = o.kind == FLUID
+        poly = np.asarray(m.spec.polygon_m) + m.state.s * m.t_hat
+        n_in = int(geometry._inside_polygon(o.x[fl], poly).sum())
+        n_wall = int(np.sum(geometry.signed_wall_distance(o.x[fl], s.case.walls) < -0.25 * s.dx))
+        inside.append(comm.allreduce(n_in + n_wall, op=MPI.SUM))
+
+    run_to(sim, 1.1, on_step=watch)
+    return sim, np.array(series), np.array(inside)
+
+
+def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
+    sim, series, _ = wedge_run
+    t, s, v = series.T
+    m = sim.slides[0]
+    assert m.state.stopped and m.state.s == pytest.approx(0.693, abs=1e-3)
+    assert 0.75 <= m.stop_time <= 1.1, m.stop_time
+    early = t < 0.2
+    assert np.all(np.diff(v[early]) > 0)  # accelerates from rest
+    a0 = v[early][-1] / t[early][-1]
+    # initial acceleration below the frictionless-in-air value g sin 45 and above the
+    # buoyancy-and-added-mass estimate of the ln cosh law (gamma = 2, C_m = 1: g sin45 / 3)
+    assert 9.81 * 0.7071 / 3 * 0.7 < a0 < 9.81 * 0.7071 * 0.5
+    print(f"peak speed {m.peak_speed:.3f} m/s, stop time {m.stop_time:.3f} s")
+    assert 0.8 < m.peak_speed < 2.0
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: one or two fluid particles get trapped inside the "
+                   "wedge's acute lower tip, where it slides along the slope (about 1 cm deep at dx = 2 cm)")
+def test_no_fluid_inside_wedge_or_walls(wedge_run):
+    """No fluid particle inside the (moving) wedge, none more than dx/4 past a wall line."""
+    _, _, inside = wedge_run
+    assert inside.max() == 0, f"{inside.max()} fluid particles inside the wedge or a wall"
