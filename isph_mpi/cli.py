@@ -162,6 +162,5 @@ def _run(argv, comm, rank):
     try:
         run_case(case, out, comm, write_vtk=not args.no_vtk)
     except RunFailure as exc:
-        log.error("run stopped: %s", exc)
         _fail(rank, EXIT_RUN_FAILED, f"run stopped ({exc.cause}): {exc}")
     return 0

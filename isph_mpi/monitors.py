@@ -19,7 +19,6 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from .parallel.decomposition import Halo
 from .physics.indicator import fluid_indicator
 
 
@@ -64,12 +63,7 @@ class Monitors:
         sim = self.sim
         vals = {}
         if self.case.gauges or self.case.runup_beach_m:
-            o = sim.owned
-            halo = Halo(self.comm, sim.cuts, o.x, 2.0 * sim.h)
-            hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
-            x_all = np.concatenate([o.x, hx])
-            m_all = np.concatenate([o.m, hm])
-            k_all = np.concatenate([o.kind, hk])
+            x_all, m_all, k_all = sim.with_halo()
             if self.case.gauges:
                 vals["gauges"] = self.gauges(x_all, m_all, k_all)
             if self.case.runup_beach_m:

@@ -185,8 +185,9 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     }
     if rank == 0:
         write_json(out / "summary.json", summary)
-        log.info("%s: %d steps to t = %.4f s in %.1f s (%.3g particle-steps/s)", summary["status"],
-                 sim.step_count, sim.t, summary["wall_seconds"], summary["particle_steps_per_second"])
+        log.info("%s: %d steps to t = %.4f s in %.1f s (%.3g particle-steps/s)%s", summary["status"],
+                 sim.step_count, sim.t, summary["wall_seconds"], summary["particle_steps_per_second"],
+                 f"; {failure}" if failure else "")
     if failure:
         raise failure
     return summary, sim

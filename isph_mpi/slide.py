@@ -30,7 +30,6 @@ import numba as nb
 import numpy as np
 
 from .physics.kernels import w
-from .physics.ppe import neumann_dp
 
 
 @dataclass
@@ -202,34 +201,3 @@ def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi):
     pf = face_pressure(pts[mine], nrm[mine], x_all[fl], p_all[fl], u_all[fl], kind_all[fl], int(fl.sum()),
                        sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat)
     return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)
-
-
-@nb.njit(cache=True)
-def surface_pressure_force(x, p, kind, body, normal, wall_dist, g_minus_a, u_star, nbr_ptr, nbr_idx, n_local,
-                           h, kernel, rho0, dt, ds, body_id):
-    """Pressure force (N/m) of the fluid on the owned particles of slide ``body_id`` that form
-    its surface (first layer, ``wall_dist < ds``): ``-sum p_face n ds`` with the face pressure the
-    Shepard average over fluid neighbours of the Neumann extension evaluated on the face."""
-    fx = 0.0
-    fy = 0.0
-    for j in range(n_local):
-        if body[j] != body_id or wall_dist[j] >= 0.6 * ds:
-            continue
-        face_x = x[j, 0] + wall_dist[j] * normal[j, 0]
-        face_y = x[j, 1] + wall_dist[j] * normal[j, 1]
-        s = 0.0
-        ws = 0.0
-        for k in range(nbr_ptr[j], nbr_ptr[j + 1]):
-            i = nbr_idx[k]
-            if kind[i] != 0:
-                continue
-            x_if = x[i, 0] - face_x
-            y_if = x[i, 1] - face_y
-            wij = w(np.sqrt((x[i, 0] - x[j, 0]) ** 2 + (x[i, 1] - x[j, 1]) ** 2), h, kernel)
-            s += wij * max(p[i] - neumann_dp(i, j, x_if, y_if, u_star, g_minus_a, normal, rho0, dt), 0.0)
-            ws += wij
-        if ws > 0.0:
-            pf = max(s / ws, 0.0)
-            fx -= pf * normal[j, 0] * ds
-            fy -= pf * normal[j, 1] * ds
-    return fx, fy

@@ -442,17 +442,19 @@ class Simulation:
         return dt
 
     # ---------------------------------------------------------------------------------------
+    def with_halo(self):
+        """Positions, masses and kinds of the owned particles and a 2h halo (for diagnostics)."""
+        o = self.owned
+        halo = Halo(self.comm, self.cuts, o.x, 2.0 * self.h)
+        hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
+        return np.concatenate([o.x, hx]), np.concatenate([o.m, hm]), np.concatenate([o.kind, hk])
+
     def fluid_volume(self):
         """Fluid volume (m^2 per unit width): the area where the fluid indicator is at least 1/2,
         on a raster of spacing dx/4 (each rank rasters its own slab with its halo)."""
         from .physics.indicator import fluid_indicator
 
-        o = self.owned
-        halo = Halo(self.comm, self.cuts, o.x, 2.0 * self.h)
-        hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
-        x_all = np.concatenate([o.x, hx])
-        m_all = np.concatenate([o.m, hm])
-        k_all = np.concatenate([o.kind, hk])
+        x_all, m_all, k_all = self.with_halo()
         fl = k_all == FLUID
         area = 0.0
         if fl.any():

@@ -22,3 +22,16 @@ def snapshots(out_dir):
     for t, path in read_pvd(Path(out_dir) / "particles.pvd"):
         x, data = read_pvtu_points(path)
         yield t, x, data
+
+
+def pyplot():
+    """matplotlib.pyplot with the Agg backend, or None (with a message) if it is not installed."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no plots (pip install matplotlib)")
+        return None
+    return plt

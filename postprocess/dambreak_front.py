@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common import DATA, load_summary, snapshots
+from common import DATA, load_summary, pyplot, snapshots
 
 A, G = 0.146, 9.81
 
@@ -39,13 +39,8 @@ def main():
               f"MPS {r_mps:5.3f} ({100 * (Z - r_mps) / r_mps:+6.1f} %)")
     Path(args.out_dir, "front.json").write_text(json.dumps(rows, indent=1) + "\n")
     png = args.png or str(Path(args.out_dir) / "front.png")
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib not installed: no plot (pip install matplotlib)")
+    plt = pyplot()
+    if plt is None:
         return
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.plot([r["T"] for r in rows], [r["Z"] for r in rows], "k-", label="isph_mpi")

@@ -50,19 +50,19 @@ def test_ppe_not_converging_stops_the_run(tmp_path):
 
 
 @pytest.mark.serial
-def test_huge_time_step_stops_the_run(tmp_path):
-    """Steps of 20 ms (several kernel radii per step) make the dam break blow up: the run stops
-    with exit 3 and names the cause (a particle leaving the domain, NaN, or the PPE)."""
+def test_particle_leaving_the_domain_stops_the_run(tmp_path):
+    """A floor without end walls: the water runs off its left end and falls out of the domain."""
     text = (ROOT / "runs" / "dambreak.toml").read_text()
-    text = text.replace("cfl = 0.2", "cfl = 1.0\nforce_factor = 1.0\ndt_initial_s = 0.02")
-    text = text.replace("dt_max_s = 0.002", "dt_max_s = 0.05")
-    case = tmp_path / "huge_dt.toml"
+    text = text.replace("points_m = [[0.0, 0.45], [0.0, 0.0], [0.584, 0.0], [0.584, 0.45]]",
+                        "points_m = [[0.0, 0.0], [0.584, 0.0]]")
+    text = text.replace("box_m = [-0.05, 0.634, -0.05, 0.5]", "box_m = [-0.05, 0.634, -0.1, 0.5]")
+    case = tmp_path / "no_end_walls.toml"
     case.write_text(text)
     out = tmp_path / "o"
     r = _run([str(case), "--out", str(out), "--end-time", "0.25", "--quiet"], tmp_path)
     assert r.returncode == 3, r.stderr[-2000:]
-    assert any(k in r.stderr for k in ("left domain.box_m", "non-finite", "PPE did not converge", "dt_min_s"))
-    assert "Traceback" not in r.stderr
+    assert "left domain.box_m" in r.stderr and "Traceback" not in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if ln.startswith("isph_mpi: error")]) == 1
 
 
 @pytest.mark.serial

@@ -118,8 +118,8 @@ class PPESolver:
                 self._fallback = PETSc.KSP().create(comm=self.comm)
                 self._fallback.setType("gmres")
                 self._fallback.getPC().setType("bjacobi")
-                rtol, atol, _, _ = self.ksp.getTolerances()
-                self._fallback.setTolerances(rtol=rtol, atol=atol, max_it=2000)
+                rtol, atol, _, max_it = self.ksp.getTolerances()
+                self._fallback.setTolerances(rtol=rtol, atol=atol, max_it=max_it)  # honours -ppe_ksp_max_it
                 self._fallback.setInitialGuessNonzero(True)
             self._fallback.reset()
             self._fallback.setOperators(A)
