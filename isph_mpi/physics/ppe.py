@@ -18,17 +18,17 @@ with unit normal ``n_j`` (pointing into the fluid) the pair uses ``p_j = p_i - G
 first-order extension of the fluid pressure into the wall (after the fixed-ghost / local
 mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradient
 
-    G_ij = rho0 [ (u*_i - u_j) . n_j / dt ] n_j  +  rho0 (g - a_j)_tangential
+    G_ij = rho0 [ (u*_i - u_j) . n_j / dt ] n_j  +  rho0 lambda_i (g - a_j)_tangential
 
 Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
 (so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, DESIGN.md
-section 3). An extension that would be negative is a point of zero (air) pressure instead, so
-water leaves a wall only where its pressure falls to zero (a jet after an impact, a wall above
-the water line), and a submerged slide drags the water behind it as long as the pressure there
-stays positive. The choice is made with the last pressure of ``i`` in the PPE, so the system
-stays linear. (A negative extension sucked the water's edge up a beach at 9 m/s; a one-sided
-normal term instead let the water separate from the top of the sliding wedge.)
-Its tangential part is the hydrostatic estimate. The term ``b_ij G_ij . x_ij`` is
+section 3). Its tangential part is the hydrostatic estimate, scaled by
+``lambda_i = clip((g - a_i) . g / |g|^2, 0, 1)`` from the fluid particle's lagged acceleration:
+1 at rest, 0 in free fall, so a jet running along a wall is not held up by a hydrostatic
+extension. Tried and withdrawn (each broke the still tank or the dam break): a one-sided normal
+part (no suction; it also removed the support of water under a slide's overhang), and treating
+wall points whose extension is negative as air (p = 0).
+The term ``b_ij G_ij . x_ij`` is
 known and moves to the right-hand side. The matrix couples fluid particles only,
 so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
 columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
@@ -100,14 +100,12 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_
 def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
-    ``g_minus_a[j]`` is gravity minus the boundary's acceleration. (Scaling the tangential part
-    by the fluid particle's lagged acceleration, to stop jets being held up by a hydrostatic
-    extension, fed acceleration noise back into the wall pressure and made the water at the
-    walls of the Heinrich flume boil; it was removed.)
+    ``g_minus_a[j]`` is gravity minus the boundary's acceleration, ``g_minus_a[i]`` the fluid
+    particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring).
     """
     nx = normal[j, 0]
     ny = normal[j, 1]
-    un = min(((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt, 0.0)
+    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
     g2 = gx0 * gx0 + gy0 * gy0
@@ -140,8 +138,8 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     dt : time step (s).
     grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
         first-moment correction of the Laplacian (see the module docstring).
-    p_lag : (n_local,) last pressure of owned particles: a Neumann pair whose extension would be
-        negative (a wall point above the water) is a point of zero (air) pressure instead.
+    p_lag : (n_local,) last pressure of owned particles (unused since the zero-pressure test for
+        wall points above the water was withdrawn; kept in the signature for that experiment).
 
     Returns
     -------
@@ -193,11 +191,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             my += b * y_ij
             if kind[j] != 0:
                 # Neumann pair: b (p_i - p_j) is known
-                dp = neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
-                if False and p_lag[i] - dp < 0.0:
-                    vals[diag] += b  # the wall point is in the air: p_j = 0
-                else:
-                    r -= b * dp
+                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
                 continue
             vals[diag] += b
             if fs[j] == 1:
