@@ -122,6 +122,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     monitors.sample(force=True)
     mass0, vol0 = sim.total_mass(), sim.fluid_volume()
     t_loop = time.perf_counter()
+    last_report = t_loop
     failure = None
     try:
         for t_next in times[1:]:
@@ -134,9 +135,14 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
                     monitors.sample()
                 if on_step:
                     on_step(sim)
-                if rank == 0 and sim.step_count % 100 == 0:
-                    log.info("step %d  t = %.4f s  dt = %.3g s  PPE its %d", sim.step_count, sim.t, dt,
-                             sim.ppe_iterations[-1])
+                if rank == 0 and (sim.step_count % 100 == 0 or time.perf_counter() - last_report > 30):
+                    last_report = time.perf_counter()
+                    elapsed = last_report - t_loop
+                    frac = (sim.t - case.start_s) / (case.end_s - case.start_s)
+                    eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+                    log.info("step %d  t = %.4f s (%.0f %%)  dt = %.3g s  PPE its %d  %.1f steps/s  ETA %.0f s",
+                             sim.step_count, sim.t, 100 * frac, dt, sim.ppe_iterations[-1],
+                             sim.step_count / elapsed, eta)
                 if max_steps and sim.step_count >= max_steps:
                     break
             if writer:

@@ -7,8 +7,8 @@ rank holds the same copy and advances it identically from globally reduced force
 Motions
 -------
 * ``lncosh``: ``s = s0 ln cosh(t/t0)``, ``t0 = u_t/a0``, ``s0 = u_t^2/a0``,
-  ``a0 = g sin(theta) (gamma - 1)/(gamma + C_m)`` (Watts 1998; Grilli & Watts 2005), stopping
-  at ``stop_distance_m``.
+  ``a0 = g sin(theta) (gamma - 1)/(gamma + C_m)`` (Watts 1998; Grilli & Watts 2005), braking at
+  ``stop_deceleration_m_s2`` so that it comes to rest at ``stop_distance_m`` (0: instant stop).
 * ``table``: displacement against time from a two-column file or an inline list, linearly
   interpolated (velocity and acceleration from the interpolant's slopes).
 * ``free``: ``m s'' = m g sin(theta) - F_friction + F_fluid . t_hat`` with Coulomb friction
@@ -69,15 +69,51 @@ class SlideMotion:
         if spec.motion == "table":
             self._t, self._s = np.asarray(spec.table[0], float), np.asarray(spec.table[1], float)
 
+    def _lncosh(self, t):
+        sp = self.spec
+        a0 = self.g_along * (sp.density_ratio - 1.0) / (sp.density_ratio + sp.added_mass_coefficient)
+        ut = sp.terminal_velocity_m_s
+        t0, s0 = ut / a0, ut * ut / a0
+        return s0 * math.log(math.cosh(t / t0)), ut * math.tanh(t / t0), a0 / math.cosh(t / t0) ** 2
+
+    def _braking_start(self):
+        """Time at which the ln cosh slide must start braking (stop_deceleration_m_s2) to come to
+        rest exactly at stop_distance_m; None for an instant stop."""
+        sp = self.spec
+        b = sp.stop_deceleration_m_s2
+        if b <= 0:
+            return None
+        lo, hi = 0.0, 1.0
+        while self._lncosh(hi)[0] + self._lncosh(hi)[1] ** 2 / (2 * b) < sp.stop_distance_m:
+            hi *= 2.0
+            if hi > 1e6:
+                return None
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            s, v, _ = self._lncosh(mid)
+            if s + v * v / (2 * b) < sp.stop_distance_m:
+                lo = mid
+            else:
+                hi = mid
+        return hi
+
     def _prescribed(self, t):
         sp = self.spec
         if sp.motion == "lncosh":
-            a0 = self.g_along * (sp.density_ratio - 1.0) / (sp.density_ratio + sp.added_mass_coefficient)
-            ut = sp.terminal_velocity_m_s
-            t0, s0 = ut / a0, ut * ut / a0
-            s = s0 * math.log(math.cosh(t / t0))
-            v = ut * math.tanh(t / t0)
-            a = a0 / math.cosh(t / t0) ** 2
+            if not hasattr(self, "_t_brake"):
+                self._t_brake = self._braking_start()
+            tb = self._t_brake
+            if tb is not None and t > tb:
+                sb, vb, _ = self._lncosh(tb)
+                b = sp.stop_deceleration_m_s2
+                tau = min(t - tb, vb / b)
+                s = sb + vb * tau - 0.5 * b * tau * tau
+                v = vb - b * tau
+                a = -b if t - tb < vb / b else 0.0
+                if t - tb >= vb / b:
+                    return sp.stop_distance_m, 0.0, 0.0
+                return s, v, a
+            s, v, a = self._lncosh(t)
         else:
             tt, ss = self._t, self._s
             if t <= tt[0]:

@@ -118,3 +118,14 @@ def test_buoyancy_stays_after_a_tenth_of_a_second(comm):
     """The still water around the wedge stays still: the same force after 0.1 s."""
     fx, fy, b = _buoyancy(comm, 0.1)
     assert fy == pytest.approx(b, rel=0.06) and abs(fx) < 0.08 * b
+
+
+def test_lncosh_brakes_to_rest_at_the_stop():
+    c = _case(WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 0.693")
+              + 'motion = "lncosh"\nterminal_velocity_m_s = 1.1\nstop_deceleration_m_s2 = 10.0\n')
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    ts = np.linspace(0.0, 1.5, 15001)
+    s, v = np.array([[m.advance(t, 0.0, (0, 0)).s, m.state.v] for t in ts]).T
+    assert s[-1] == pytest.approx(0.693, abs=1e-9) and v[-1] == 0.0
+    assert np.all(np.diff(s) >= -1e-12)  # never moves back
+    assert np.max(np.abs(np.diff(v))) < 10.0 * 1e-4 * 1.01  # velocity continuous: |dv| <= b dt
