@@ -28,7 +28,8 @@ def _run_parser():
     p.add_argument("--end-time", type=float, help="override time.end_s (s)")
     p.add_argument("--spacing", type=float, help="override particles.spacing_m (m)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output folder")
-    p.add_argument("--quiet", action="store_true", help="only warnings and errors on the terminal")
+    p.add_argument("--quiet", action="store_true",
+                   help="only warnings and errors on the terminal (no progress bar or progress log)")
     p.add_argument("--no-vtk", action="store_true", help="do not write particle snapshots")
     return p
 
@@ -160,7 +161,8 @@ def _run(argv, comm, rank):
     from .solver import RunFailure
 
     try:
-        run_case(case, out, comm, write_vtk=not args.no_vtk)
+        progress = None if args.quiet else ("bar" if sys.stderr.isatty() else "log")
+        run_case(case, out, comm, write_vtk=not args.no_vtk, progress=progress)
     except RunFailure as exc:
         _fail(rank, EXIT_RUN_FAILED, f"run stopped ({exc.cause}): {exc}")
     return 0

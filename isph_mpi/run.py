@@ -89,10 +89,21 @@ def plan_dt(sim, t_next):
     return dt
 
 
-def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None):
+def _progress_bar(sim, case, elapsed, width=30):
+    frac = min(max((sim.t - case.start_s) / (case.end_s - case.start_s), 0.0), 1.0)
+    eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+    bar = "#" * int(width * frac) + "." * (width - int(width * frac))
+    sys.stderr.write(f"\r t = {sim.t:8.4f} / {case.end_s:g} s [{bar}] {100 * frac:5.1f} %  "
+                     f"{sim.step_count / max(elapsed, 1e-9):6.1f} steps/s  ETA {eta:6.0f} s ")
+    sys.stderr.flush()
+
+
+def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None, progress="log"):
     """Run ``case`` to its end time, writing into ``out_dir``. Returns the summary dict.
 
-    ``on_step(sim)`` is called after every step (tests use it to collect series).
+    ``on_step(sim)`` is called after every step (tests use it to collect series). ``progress``:
+    ``"bar"`` draws a progress bar on rank 0's terminal, ``"log"`` writes a log line every 100
+    steps or 30 s (the default when not attached to a terminal), None neither.
     """
     rank = comm.Get_rank()
     out = Path(out_dir)
@@ -135,7 +146,11 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
                     monitors.sample()
                 if on_step:
                     on_step(sim)
-                if rank == 0 and (sim.step_count % 100 == 0 or time.perf_counter() - last_report > 30):
+                if rank == 0 and progress == "bar" and time.perf_counter() - last_report > 0.5:
+                    last_report = time.perf_counter()
+                    _progress_bar(sim, case, last_report - t_loop)
+                elif rank == 0 and progress == "log" and (sim.step_count % 100 == 0
+                                                          or time.perf_counter() - last_report > 30):
                     last_report = time.perf_counter()
                     elapsed = last_report - t_loop
                     frac = (sim.t - case.start_s) / (case.end_s - case.start_s)
@@ -154,6 +169,9 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     except RunFailure as exc:
         failure = exc
     loop_seconds = time.perf_counter() - t_loop
+    if rank == 0 and progress == "bar":
+        _progress_bar(sim, case, loop_seconds)
+        sys.stderr.write("\n")
     monitors.close()
     n_fluid_end, n_total_end = sim.global_counts()
     mem_peak = comm.allreduce(peak_rss_bytes(), op=MPI.MAX)
