@@ -131,7 +131,7 @@ def _check(argv, rank):
     n_f = int((kind == FLUID).sum())
     if rank == 0:
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
-              f"about {len(x) * 1.2e-3:.1f} MB of particle state")
+              f"about {len(x) * 3.0e-3:.0f} MB per run at the measured ~3 KB per particle")
     return 0
 
 

@@ -30,6 +30,7 @@ import numba as nb
 import numpy as np
 
 from .physics.kernels import w
+from .physics.neighbours import query_neighbour_lists
 
 
 @dataclass
@@ -66,6 +67,7 @@ class SlideMotion:
         self.g_normal = float(-(g @ n))  # g cos(theta) > 0
         self.mass = spec.density_kg_m3 * spec.area_m2  # kg per m of width
         self.state = SlideState()
+        self.faces = None  # face sample points at rest, built on first use (body_pressure_force)
         if spec.motion == "table":
             self._t, self._s = np.asarray(spec.table[0], float), np.asarray(spec.table[1], float)
 
@@ -178,29 +180,28 @@ class SlideMotion:
 
 
 @nb.njit(cache=True)
-def face_pressure(points, normals, x, p, u_star, kind, n_all, h, kernel, rho0, dt, g_minus_a, u_body):
-    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h of
-    the Neumann extension of their pressure to the point (see :func:`isph_mpi.physics.ppe.neumann_dp`),
+def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body):
+    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
+    (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
+    extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
     clamped at 0; points with no fluid near them (dry) get 0.
 
     ``normals`` point out of the body, ``g_minus_a`` is g minus the body's acceleration and
     ``u_body`` its velocity (both 2-vectors)."""
     out = np.zeros(len(points))
-    radius = 2.0 * h
     for q in range(len(points)):
         nx = normals[q, 0]
         ny = normals[q, 1]
         gn = g_minus_a[0] * nx + g_minus_a[1] * ny
         s = 0.0
         ws = 0.0
-        for i in range(n_all):
+        for k in range(ptr[q], ptr[q + 1]):
+            i = idx[k]
             if kind[i] != 0:
                 continue
             x_iq = x[i, 0] - points[q, 0]
             y_iq = x[i, 1] - points[q, 1]
             r = np.sqrt(x_iq * x_iq + y_iq * y_iq)
-            if r >= radius:
-                continue
             un = ((u_star[i, 0] - u_body[0]) * nx + (u_star[i, 1] - u_body[1]) * ny) / dt
             gx = un * nx + (g_minus_a[0] - gn * nx)
             gy = un * ny + (g_minus_a[1] - gn * ny)
@@ -212,28 +213,37 @@ def face_pressure(points, normals, x, p, u_star, kind, n_all, h, kernel, rho0, d
     return out
 
 
-def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi):
-    """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
-    about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
-    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
-    poly = np.asarray(motion.spec.polygon_m, dtype=float) + motion.state.s * motion.t_hat
+def face_samples(spec, dx):
+    """Points (at rest position), outward normals and lengths of the slide's faces at about dx."""
+    poly = np.asarray(spec.polygon_m, dtype=float)
     area = 0.5 * np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
     pts, nrm, dss = [], [], []
     for a, b in zip(poly, np.roll(poly, -1, axis=0)):
         length = float(np.linalg.norm(b - a))
-        k = max(1, int(round(length / sim.dx)))
+        k = max(1, int(round(length / dx)))
         t = (np.arange(k) + 0.5) / k
         d = (b - a) / length
         n_out = np.array([d[1], -d[0]]) if area > 0 else np.array([-d[1], d[0]])
         pts.append(a + t[:, None] * (b - a))
         nrm.append(np.tile(n_out, (k, 1)))
         dss.append(np.full(k, length / k))
-    pts, nrm, dss = np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
+    return np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
+
+
+def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi):
+    """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
+    about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
+    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
+    if motion.faces is None:
+        motion.faces = face_samples(motion.spec, sim.dx)
+    rest, nrm, dss = motion.faces
+    pts = rest + motion.state.s * motion.t_hat
     mine = (pts[:, 0] >= lo) & (pts[:, 0] < hi)
     if not mine.any():
         return np.zeros(2)
-    fl = kind_all == 0
     st = motion.state
-    pf = face_pressure(pts[mine], nrm[mine], x_all[fl], p_all[fl], u_all[fl], kind_all[fl], int(fl.sum()),
+    q = np.ascontiguousarray(pts[mine])
+    ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * sim.h)
+    pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), x_all, p_all, u_all, kind_all, ptr, idx,
                        sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat)
     return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)

@@ -184,15 +184,13 @@ class Simulation:
             mass = self.rho0 / lattice_kernel_sum(self.dx, self.h, self.kernel)
             self.particle_mass = mass
             gid = np.arange(n, dtype=np.int64)
-            # cuts from the (identical on every rank) global set; then keep our slab only
-            cuts = balanced_cuts(MPI.COMM_SELF, x[:, 0], self.x_range) if self.size == 1 else None
-            if self.size > 1:
-                order = np.argsort(x[:, 0], kind="stable")
-                cum = np.cumsum(self.work(kind)[order])
-                cuts = np.empty(self.size + 1)
-                cuts[0], cuts[-1] = -np.inf, np.inf
-                for r in range(1, self.size):
-                    cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
+            # cuts from the (identical on every rank) global set, by work; then keep our slab only
+            order = np.argsort(x[:, 0], kind="stable")
+            cum = np.cumsum(self.work(kind)[order])
+            cuts = np.empty(self.size + 1)
+            cuts[0], cuts[-1] = -np.inf, np.inf
+            for r in range(1, self.size):
+                cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
             self.cuts = cuts
             from .parallel.decomposition import owner_of
 
@@ -306,9 +304,8 @@ class Simulation:
 
         # 5. density, free surface, correction matrices at r*
         with T("density"):
-            _, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h, kern,
-                                                        rho0, c.free_surface_threshold)
-            rho_fluid_star, _ = density_split(xs_all, m_all, kind_all, ptr, idx, n, h, kern)
+            rho_fluid_star, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h,
+                                                                     kern, rho0, c.free_surface_threshold)
             rho = rho_fluid_star + rho_wall_n
             rho[~fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
@@ -319,6 +316,7 @@ class Simulation:
             col[fluid] = row_start + np.arange(n_rows, dtype=np.int64)
         with T("communication"):
             hfs, hcol, hps = halo.exchange([fs, col, p_surf])
+        fs_all = np.concatenate([fs, hfs])
         # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
         # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
         # truncated) only measures compression, in the density-invariant source.
@@ -328,13 +326,13 @@ class Simulation:
         with T("ppe_assembly"):
             div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
                 if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, np.concatenate([fs, hfs]), ptr, idx, n, rho0, dt,
+            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, fs_all, ptr, idx, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source],
                                      c.blend_alpha)
             indptr, cols, vals, rhs = assemble_ppe(
-                xs_all, m_all, rho_c, kind_all, np.concatenate([fs, hfs]),
+                xs_all, m_all, rho_c, kind_all, fs_all,
                 np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
-                rho0 * (self.g - o.acc), o.p, ptr, idx, n, h, kern, rho0)
+                rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
         with T("ppe_solve"):
             p_fluid, its, reason = self.solver.solve(n_rows, indptr, cols, vals, rhs, o.p[fluid],
                                                      same_ordering=not reordered)
@@ -372,7 +370,6 @@ class Simulation:
         # 8. shifting
         with T("shifting"):
             if c.shifting_coefficient > 0:
-                fs_all = np.concatenate([fs, hfs])
                 dr = shifting_displacement(xs_all, v_new,
                                            m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
                                            self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)

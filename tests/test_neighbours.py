@@ -75,3 +75,17 @@ def test_migration_keeps_the_set_of_gids(comm):
     moved = np.concatenate(comm.allgather(np.column_stack([gl, xl])))
     ref[moved[:, 0].astype(int)] = moved[:, 1:]
     assert np.allclose(ref[gn], xn)
+
+
+def test_point_queries_equal_brute_force():
+    """Sample points (some outside the particles' box) against particles: the lists the gauges,
+    the fluid-area raster and the slide faces use."""
+    from isph_mpi.physics.neighbours import query_neighbour_lists
+
+    rng = np.random.default_rng(7)
+    x = rng.random((1500, 2))
+    pts = rng.random((300, 2)) * 1.4 - 0.2
+    ptr, idx = query_neighbour_lists(pts, x, len(x), 0.06)
+    for q in range(len(pts)):
+        ref = np.flatnonzero(np.sum((x - pts[q]) ** 2, axis=1) < 0.06 ** 2)
+        assert np.array_equal(np.sort(idx[ptr[q]:ptr[q + 1]]), ref)

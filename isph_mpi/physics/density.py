@@ -1,6 +1,7 @@
 """Density summation, free-surface detection and kernel-gradient correction at one set of positions.
 
-* Density (Monaghan 1992): ``rho_i = sum_j m_j W_ij`` over fluid, wall and slide particles.
+* Density (Monaghan 1992): ``rho_i = sum_j m_j W_ij`` over fluid, wall and slide particles, in
+  two parts (fluid and boundary neighbours) because the solver takes them at different positions.
 * Free surface (Lee et al. 2008, J. Comput. Phys. 227; Lind et al. 2012): the divergence of
   position ``div r_i = -sum_j V_j x_ij . grad_i W_ij`` is about 2 inside a 2-D fluid and drops
   near a free surface; fluid particles with ``div r_i < threshold`` (1.5) are free-surface particles.
@@ -19,7 +20,9 @@ from .kernels import dw, w
 
 @nb.njit(cache=True)
 def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_threshold):
-    """Return ``rho, div_r, free_surface (int8), L (n,2,2), normal (n,2)`` for owned particles."""
+    """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2)`` for owned
+    particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the wall part
+    is taken at r^n by the caller, see :func:`density_split`)."""
     rho = np.empty(n_local)
     div_r = np.empty(n_local)
     fs = np.zeros(n_local, dtype=np.int8)
@@ -40,8 +43,8 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
-            s += m[j] * w(r_ij, h, kernel)
             if kind[j] == 0:
+                s += m[j] * w(r_ij, h, kernel)
                 n_fluid += 1
             if j == i or r_ij == 0.0:
                 continue

@@ -9,56 +9,26 @@ import numba as nb
 import numpy as np
 
 from .kernels import w
+from .neighbours import query_neighbour_lists
 
 
 @nb.njit(cache=True)
-def fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0):
-    """``c`` at each of ``points`` (k, 2) from the fluid among the first ``n_all`` particles."""
+def _indicator_sum(points, x, m, kind, ptr, idx, h, kernel, rho0):
     out = np.zeros(len(points))
-    if n_all == 0 or len(points) == 0:
-        return out
-    radius = 2.0 * h
-    xmin = x[0, 0]
-    ymin = x[0, 1]
-    for i in range(n_all):
-        xmin = min(xmin, x[i, 0])
-        ymin = min(ymin, x[i, 1])
-    xmin -= radius
-    ymin -= radius
-    xmax = xmin
-    ymax = ymin
-    for i in range(n_all):
-        xmax = max(xmax, x[i, 0])
-        ymax = max(ymax, x[i, 1])
-    nx = int((xmax - xmin) / radius) + 2
-    ny = int((ymax - ymin) / radius) + 2
-    count = np.zeros(nx * ny + 1, dtype=np.int64)
-    cell = np.full(n_all, -1, dtype=np.int64)
-    for i in range(n_all):
-        if kind[i] != 0:
-            continue
-        c = int((x[i, 0] - xmin) / radius) * ny + int((x[i, 1] - ymin) / radius)
-        cell[i] = c
-        count[c + 1] += 1
-    for c in range(nx * ny):
-        count[c + 1] += count[c]
-    fill = count[:-1].copy()
-    order = np.empty(count[-1], dtype=np.int64)
-    for i in range(n_all):
-        if cell[i] >= 0:
-            order[fill[cell[i]]] = i
-            fill[cell[i]] += 1
     for q in range(len(points)):
-        cx = int(np.floor((points[q, 0] - xmin) / radius))
-        cy = int(np.floor((points[q, 1] - ymin) / radius))
         s = 0.0
-        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                cc = ix * ny + iy
-                for k in range(count[cc], count[cc + 1]):
-                    j = order[k]
-                    dx = points[q, 0] - x[j, 0]
-                    dy = points[q, 1] - x[j, 1]
-                    s += m[j] / rho0 * w(np.sqrt(dx * dx + dy * dy), h, kernel)
+        for k in range(ptr[q], ptr[q + 1]):
+            j = idx[k]
+            if kind[j] != 0:
+                continue
+            dx = points[q, 0] - x[j, 0]
+            dy = points[q, 1] - x[j, 1]
+            s += m[j] / rho0 * w(np.sqrt(dx * dx + dy * dy), h, kernel)
         out[q] = s
     return out
+
+
+def fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0):
+    """``c`` at each of ``points`` (k, 2) from the fluid among the first ``n_all`` particles."""
+    ptr, idx = query_neighbour_lists(points, x, n_all, 2.0 * h)
+    return _indicator_sum(points, x, m, kind, ptr, idx, h, kernel, rho0)

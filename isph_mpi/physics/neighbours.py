@@ -94,6 +94,50 @@ def build_neighbour_lists(x, n_query, n_all, radius):
     return nbr_ptr, nbr_idx
 
 
+@nb.njit(cache=True)
+def query_neighbour_lists(points, x, n_all, radius):
+    """CSR lists of the particles among the first ``n_all`` of ``x`` within ``radius`` of each of
+    ``points`` (sample points for gauges, the fluid-area raster, slide faces). Only the particles
+    are binned; points outside their bounding box see the cells they overlap."""
+    n_q = len(points)
+    ptr = np.zeros(n_q + 1, dtype=np.int64)
+    if n_all == 0 or n_q == 0:
+        return ptr, np.empty(0, dtype=np.int32)
+    cell, start, order, nx, ny = _bin(x, n_all, radius)
+    xmin = x[0, 0]
+    ymin = x[0, 1]
+    for i in range(n_all):
+        xmin = min(xmin, x[i, 0])
+        ymin = min(ymin, x[i, 1])
+    r2max = radius * radius
+    for sweep in range(2):
+        if sweep == 1:
+            for q in range(n_q):
+                ptr[q + 1] += ptr[q]
+        idx = np.empty(ptr[n_q] if sweep == 1 else 0, dtype=np.int32)
+        for q in range(n_q):
+            cx = int(np.floor((points[q, 0] - xmin) / radius))
+            cy = int(np.floor((points[q, 1] - ymin) / radius))
+            k = ptr[q]
+            n_i = 0
+            for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
+                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    cc = ix * ny + iy
+                    for s_ in range(start[cc], start[cc + 1]):
+                        j = order[s_]
+                        dx = points[q, 0] - x[j, 0]
+                        dy = points[q, 1] - x[j, 1]
+                        if dx * dx + dy * dy < r2max:
+                            if sweep == 1:
+                                idx[k + n_i] = j
+                            n_i += 1
+            if sweep == 0:
+                ptr[q + 1] = n_i
+        if sweep == 1:
+            return ptr, idx
+    return ptr, np.empty(0, dtype=np.int32)
+
+
 def brute_force_neighbours(x, n_query, n_all, radius):
     """Reference implementation for tests: list of sorted neighbour index arrays."""
     out = []

@@ -120,7 +120,7 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+                 grad_p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -138,8 +138,6 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     dt : time step (s).
     grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
         first-moment correction of the Laplacian (see the module docstring).
-    p_lag : (n_local,) last pressure of owned particles (unused since the zero-pressure test for
-        wall points above the water was withdrawn; kept in the signature for that experiment).
 
     Returns
     -------
