@@ -31,6 +31,7 @@ import numpy as np
 
 from .physics.kernels import w
 from .physics.neighbours import query_neighbour_lists
+from .physics.ppe import extension_dp
 
 
 @dataclass
@@ -190,9 +191,6 @@ def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0
     ``u_body`` its velocity (both 2-vectors)."""
     out = np.zeros(len(points))
     for q in range(len(points)):
-        nx = normals[q, 0]
-        ny = normals[q, 1]
-        gn = g_minus_a[0] * nx + g_minus_a[1] * ny
         s = 0.0
         ws = 0.0
         for k in range(ptr[q], ptr[q + 1]):
@@ -201,12 +199,10 @@ def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0
                 continue
             x_iq = x[i, 0] - points[q, 0]
             y_iq = x[i, 1] - points[q, 1]
-            r = np.sqrt(x_iq * x_iq + y_iq * y_iq)
-            un = ((u_star[i, 0] - u_body[0]) * nx + (u_star[i, 1] - u_body[1]) * ny) / dt
-            gx = un * nx + (g_minus_a[0] - gn * nx)
-            gy = un * ny + (g_minus_a[1] - gn * ny)
-            wiq = w(r, h, kernel)
-            s += wiq * max(p[i] - rho0 * (gx * x_iq + gy * y_iq), 0.0)
+            wiq = w(np.sqrt(x_iq * x_iq + y_iq * y_iq), h, kernel)
+            dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
+                              normals[q, 0], normals[q, 1], g_minus_a[0], g_minus_a[1], 1.0, rho0, dt)
+            s += wiq * max(p[i] - dp, 0.0)
             ws += wiq
         if ws > 0.0:
             out[q] = s / ws

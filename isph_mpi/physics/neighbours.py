@@ -43,29 +43,6 @@ def _bin(x, n_all, radius):
 
 
 @nb.njit(cache=True)
-def _sweep(x, n_query, radius, cell, start, order, nx, ny, nbr_ptr, nbr_idx, counts, write):
-    r2max = radius * radius
-    for i in range(n_query):
-        c = cell[i]
-        cx = c // ny
-        cy = c - cx * ny
-        k = nbr_ptr[i]
-        n_i = 0
-        for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-            for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                cc = ix * ny + iy
-                for s in range(start[cc], start[cc + 1]):
-                    j = order[s]
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
-                    if dx * dx + dy * dy < r2max:
-                        if write:
-                            nbr_idx[k + n_i] = j
-                        n_i += 1
-        counts[i] = n_i
-
-
-@nb.njit(cache=True)
 def build_neighbour_lists(x, n_query, n_all, radius):
     """CSR neighbour lists of the first ``n_query`` points among the first ``n_all``.
 
@@ -80,18 +57,7 @@ def build_neighbour_lists(x, n_query, n_all, radius):
     nbr_ptr : (n_query + 1,) int64
     nbr_idx : (nbr_ptr[-1],) int32, sorted by cell then index within each row.
     """
-    nbr_ptr = np.zeros(n_query + 1, dtype=np.int64)
-    if n_all == 0:
-        return nbr_ptr, np.empty(0, dtype=np.int32)
-    cell, start, order, nx, ny = _bin(x, n_all, radius)
-    counts = np.zeros(n_query, dtype=np.int64)
-    dummy = np.empty(0, dtype=np.int32)
-    _sweep(x, n_query, radius, cell, start, order, nx, ny, nbr_ptr, dummy, counts, False)
-    for i in range(n_query):
-        nbr_ptr[i + 1] = nbr_ptr[i] + counts[i]
-    nbr_idx = np.empty(nbr_ptr[n_query], dtype=np.int32)  # int32: half the memory of the lists
-    _sweep(x, n_query, radius, cell, start, order, nx, ny, nbr_ptr, nbr_idx, counts, True)
-    return nbr_ptr, nbr_idx
+    return query_neighbour_lists(x[:n_query], x, n_all, radius)
 
 
 @nb.njit(cache=True)

@@ -97,25 +97,31 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_
 
 
 @nb.njit(cache=True, inline="always")
+def extension_dp(x_ij, y_ij, du_x, du_y, nx, ny, gx0, gy0, lam, rho0, dt):
+    """``p_i - p_j`` for fluid at ``x_i`` and a wall point ``x_j`` (normal ``n`` into the fluid),
+    with ``du = u*_i - u_wall``, ``g0 = g - a_wall`` and the tangential scale ``lam``."""
+    un = (du_x * nx + du_y * ny) / dt
+    gn = gx0 * nx + gy0 * ny
+    gx = un * nx + lam * (gx0 - gn * nx)
+    gy = un * ny + lam * (gy0 - gn * ny)
+    return rho0 * (gx * x_ij + gy * y_ij)
+
+
+@nb.njit(cache=True, inline="always")
 def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
     ``g_minus_a[j]`` is gravity minus the boundary's acceleration, ``g_minus_a[i]`` the fluid
     particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring).
     """
-    nx = normal[j, 0]
-    ny = normal[j, 1]
-    un = ((u_star[i, 0] - u_star[j, 0]) * nx + (u_star[i, 1] - u_star[j, 1]) * ny) / dt
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
     g2 = gx0 * gx0 + gy0 * gy0
     lam = 0.0
     if g2 > 0.0:
         lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
-    gn = gx0 * nx + gy0 * ny
-    gx = un * nx + lam * (gx0 - gn * nx)
-    gy = un * ny + lam * (gy0 - gn * ny)
-    return rho0 * (gx * x_ij + gy * y_ij)
+    return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
+                        normal[j, 0], normal[j, 1], gx0, gy0, lam, rho0, dt)
 
 
 @nb.njit(cache=True)
