@@ -102,6 +102,10 @@ class Case:
     slides: tuple = ()
     runup_beach_m: tuple | None = None  # ((x0, y0), (x1, y1)): the beach line, water's edge searched along it
     vtk_enabled: bool = True
+    checkpoint_enabled: bool = True
+    checkpoint_interval_s: float = 0.0  # 0: at every snapshot time
+    checkpoint_wall_interval_s: float = 1800.0
+    checkpoint_keep: int = 2
 
     @property
     def h_m(self) -> float:
@@ -206,6 +210,13 @@ SCHEMA = {
     },
     "output": {
         "vtk": (bool, True, None, "true or false"),
+    },
+    "checkpoint": {
+        "enabled": (bool, True, None, "true or false"),
+        "interval_s": (float, 0.0, _nonneg,
+                       "a simulated-time interval in s, or 0 for a checkpoint at every snapshot time"),
+        "wall_interval_s": (float, 1800.0, _nonneg, "a wall-clock interval in s, or 0 for none"),
+        "keep": (int, 2, lambda v: v >= 1, "how many complete checkpoints to keep, at least 1"),
     },
     "runup": {
         "beach_m": (list, [], lambda v: len(v) in (0, 2), "two points [[x0, y0], [x1, y1]] along the beach"),
@@ -407,6 +418,8 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
         slides=tuple(slides), runup_beach_m=beach,
+        checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
+        checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
     )
     _check_geometry(case)
     return case

@@ -27,7 +27,12 @@ def _run_parser():
     p.add_argument("--out", help="output folder (default output/<case name>)")
     p.add_argument("--end-time", type=float, help="override time.end_s (s)")
     p.add_argument("--spacing", type=float, help="override particles.spacing_m (m)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing output folder")
+    p.add_argument("--restart", metavar="DIR|latest",
+                   help="continue from a checkpoint: 'latest' (the newest in the output folder), a run's "
+                        "output folder or one checkpoint folder (output/NAME/checkpoints/step_...); "
+                        "the run goes on in the folder that holds the checkpoint, on any number of ranks")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing output folder (with --restart: accept a changed case file)")
     p.add_argument("--quiet", action="store_true",
                    help="only warnings and errors on the terminal (no progress bar or progress log)")
     p.add_argument("--no-vtk", action="store_true", help="do not write particle snapshots")
@@ -143,14 +148,19 @@ def _run(argv, comm, rank):
         sys.exit(EXIT_BAD_INPUT if exc.code not in (0, None) else 0)
     case = _load(args.case, rank, spacing=args.spacing, end_time=args.end_time)
     out = Path(args.out or Path("output") / case.name)
-    exists = out.exists() and any(out.iterdir())
-    if exists and not args.force:
-        _fail(rank, EXIT_BAD_INPUT, f"output folder {out} exists; pass --force to overwrite it or --out to choose another")
-    comm.Barrier()
-    if rank == 0:
-        if exists:
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
+    checkpoint = None
+    if args.restart:
+        checkpoint, out = _restart_point(args, case, out, rank)
+    else:
+        exists = out.exists() and any(out.iterdir())
+        if exists and not args.force:
+            _fail(rank, EXIT_BAD_INPUT, f"output folder {out} exists; pass --force to overwrite it, --out to "
+                                        f"choose another or --restart latest to continue it")
+        comm.Barrier()
+        if rank == 0:
+            if exists:
+                shutil.rmtree(out)
+            out.mkdir(parents=True, exist_ok=True)
     comm.Barrier()
 
     import petsc4py
@@ -162,7 +172,31 @@ def _run(argv, comm, rank):
 
     try:
         progress = None if args.quiet else ("bar" if sys.stderr.isatty() else "log")
-        run_case(case, out, comm, write_vtk=not args.no_vtk, progress=progress)
+        run_case(case, out, comm, write_vtk=not args.no_vtk, progress=progress, restart=checkpoint)
     except RunFailure as exc:
         _fail(rank, EXIT_RUN_FAILED, f"run stopped ({exc.cause}): {exc}")
     return 0
+
+
+def _restart_point(args, case, out, rank):
+    """The checkpoint folder and output folder of ``--restart`` (exit 2 if there is none)."""
+    import hashlib
+
+    from .io.checkpoint import CheckpointError, find_checkpoint, read_marker
+
+    try:
+        ckpt = find_checkpoint(out if args.restart == "latest" else args.restart)
+    except CheckpointError as exc:
+        _fail(rank, EXIT_BAD_INPUT, str(exc))
+    run_dir = ckpt.parent.parent
+    if args.out and Path(args.out).resolve() != run_dir.resolve():
+        _fail(rank, EXIT_BAD_INPUT, f"--out: a restart continues in the folder of its checkpoint ({run_dir}); "
+                                    f"drop --out or copy that folder first")
+    info = read_marker(ckpt)
+    if info["run"]["case_sha256"] != hashlib.sha256(case.text.encode()).hexdigest() and not args.force:
+        _fail(rank, EXIT_BAD_INPUT, f"case file {args.case} differs from the one {ckpt} was written with; "
+                                    f"give the run's own {run_dir / 'case.toml'} or pass --force")
+    if info["t"] >= case.end_s - 1e-12:
+        _fail(rank, EXIT_BAD_INPUT, f"--restart: {ckpt} is at t = {info['t']:g} s, the end time is {case.end_s:g} s; "
+                                    f"pass --end-time to run further")
+    return ckpt, run_dir

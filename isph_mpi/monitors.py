@@ -23,14 +23,17 @@ from .physics.indicator import fluid_indicator
 
 
 class Monitors:
-    def __init__(self, sim, out_dir, provenance_line=""):
+    def __init__(self, sim, out_dir, provenance_line="", resume=None):
+        """``resume = (bytes per file, next sample time)`` continues the files of a run restarted
+        from a checkpoint: each is cut back to its length at the checkpoint and appended to."""
         self.sim = sim
         self.case = sim.case
         self.comm = sim.comm
         self.out = out_dir
         self.files = {}
-        self.next_t = self.case.start_s
+        self.next_t = self.case.start_s if resume is None else resume[1]
         self.header = provenance_line
+        self.resume_bytes = resume[0] if resume else None
         c = self.case
         if self.comm.Get_rank() == 0 and out_dir is not None:
             if c.gauges:
@@ -46,6 +49,12 @@ class Monitors:
                 self._open("slide.csv", "time_s," + ",".join(cols))
 
     def _open(self, name, header):
+        if self.resume_bytes is not None and name in self.resume_bytes:
+            fh = open(self.out / name, "r+")
+            fh.truncate(self.resume_bytes[name])
+            fh.seek(self.resume_bytes[name])
+            self.files[name] = fh
+            return
         fh = open(self.out / name, "w")
         if self.header:
             fh.write(f"# {self.header}\n")
@@ -91,6 +100,10 @@ class Monitors:
         fh = self.files[name]
         fh.write(",".join(items) + "\n")
         fh.flush()
+
+    def sizes(self):
+        """Bytes written to each file so far (rank 0; every line is flushed)."""
+        return {name: fh.tell() for name, fh in self.files.items()}
 
     def close(self):
         for fh in self.files.values():

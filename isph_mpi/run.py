@@ -16,7 +16,8 @@ import numpy as np
 from mpi4py import MPI
 
 from . import __version__
-from .io.output import SnapshotWriter, atomic_write_text, point_fields, write_json
+from .io.checkpoint import write_checkpoint
+from .io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
 from .monitors import Monitors
 from .solver import FLUID, RunFailure, Simulation
 
@@ -98,74 +99,154 @@ def _progress_bar(sim, case, elapsed, width=30):
     sys.stderr.flush()
 
 
-def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None, progress="log"):
+class Checkpointer:
+    """When to write checkpoints (case section ``[checkpoint]``) and writing them."""
+
+    def __init__(self, case, comm, out, t_now):
+        self.case, self.comm = case, comm
+        self.enabled = case.checkpoint_enabled
+        self.root = Path(out) / "checkpoints"
+        self.interval = case.checkpoint_interval_s
+        self.next_t = t_now + self.interval if self.interval > 0 else None
+        self.wall = case.checkpoint_wall_interval_s
+        self.last_wall = time.perf_counter()
+        self.last_step = None
+
+    def due(self, sim, at_snapshot):
+        if not self.enabled:
+            return False
+        if self.interval > 0:
+            if sim.t >= self.next_t - 1e-12:
+                while self.next_t <= sim.t + 1e-12:
+                    self.next_t += self.interval
+                return True
+        elif at_snapshot:
+            return True
+        if self.wall > 0:
+            late = time.perf_counter() - self.last_wall >= self.wall if self.comm.Get_rank() == 0 else None
+            return bool(self.comm.bcast(late, root=0))
+        return False
+
+    def write(self, sim, run_state):
+        if not self.enabled or self.last_step == sim.step_count:
+            return None
+        sim._check_health()  # never write a bad state over a good checkpoint
+        glob, arrays, attrs, csr = sim.checkpoint_data()
+        with sim.timers("checkpoint"):
+            folder = write_checkpoint(self.root, self.comm, sim.step_count, arrays, attrs, csr,
+                                      {"t": sim.t, "simulation": glob, "run": run_state}, self.case.checkpoint_keep)
+        self.last_wall = time.perf_counter()
+        self.last_step = sim.step_count
+        log.info("checkpoint at step %d, t = %.6g s: %s", sim.step_count, sim.t, folder)
+        return folder
+
+
+def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None, progress="log",
+             restart=None):
     """Run ``case`` to its end time, writing into ``out_dir``. Returns the summary dict.
 
     ``on_step(sim)`` is called after every step (tests use it to collect series). ``progress``:
     ``"bar"`` draws a progress bar on rank 0's terminal, ``"log"`` writes a log line every 100
-    steps or 30 s (the default when not attached to a terminal), None neither.
+    steps or 30 s (the default when not attached to a terminal), None neither. ``restart``: a
+    checkpoint folder (see :mod:`isph_mpi.io.checkpoint`) to continue from; the run goes on in
+    ``out_dir`` (normally the folder that holds the checkpoint): snapshots, gauges and time
+    series continue where the checkpoint left them, without gaps or repeats.
     """
     rank = comm.Get_rank()
     out = Path(out_dir)
     wall0 = time.perf_counter()
     sim = Simulation(case, comm)
-    sim.initialise()
+    sim.solver.keep_setup_matrix = case.checkpoint_enabled
+    resumed = None
+    if restart:
+        info = sim.restore(restart)
+        resumed = info["run"]
+        if resumed["case_sha256"] != hashlib.sha256(case.text.encode()).hexdigest():
+            log.warning("restart: the case file differs from the one the checkpoint was written with")
+    else:
+        sim.initialise()
+    step0 = sim.step_count
     mem_baseline = current_rss_bytes()
     n_fluid, n_total = sim.global_counts()
     prov = provenance(case, comm, sim.solver)
+    if restart:
+        prov["restarted_from"] = str(restart)
+        prov["previous_segments"] = resumed["segments"]
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "case.toml", case.text)
         write_json(out / "provenance.json", prov)
-        log.info("case %s: %d fluid + %d boundary particles on %d ranks, dx = %g m",
-                 case.name, n_fluid, n_total - n_fluid, comm.Get_size(), case.spacing_m)
+        log.info("case %s: %d fluid + %d boundary particles on %d ranks, dx = %g m%s",
+                 case.name, n_fluid, n_total - n_fluid, comm.Get_size(), case.spacing_m,
+                 f"; restarted at step {sim.step_count}, t = {sim.t:.6g} s from {restart}" if restart else "")
     comm.Barrier()
-    writer = SnapshotWriter(out, comm) if (write_vtk and case.vtk_enabled) else None
-    times = case.snapshot_times()
-    k_snap = 0
-    if writer:
-        with sim.timers("output"):
-            snapshot(sim, writer, k_snap)
-    k_snap += 1
+    writer = SnapshotWriter(out, comm, field_data=vtk_field_data(prov)) if (write_vtk and case.vtk_enabled) else None
+    pending = [t for t in case.snapshot_times() if t > sim.t + 1e-12]
     prov_line = (f"isph_mpi {prov['isph_mpi_version']} git {prov['git_hash']} case {case.name} "
                  f"sha256 {prov['case_sha256'][:16]} ranks {prov['n_ranks']}")
-    monitors = Monitors(sim, out if rank == 0 else None, prov_line)
-    monitors.sample(force=True)
-    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    monitors = Monitors(sim, out if rank == 0 else None, prov_line,
+                        resume=(resumed["csv_bytes"], resumed["next_sample_t"]) if resumed else None)
+    if resumed:
+        k_snap = resumed["k_snap"]
+        mass0, vol0 = resumed["mass0"], resumed["vol0"]
+        if writer:
+            writer.entries = [tuple(e) for e in resumed["pvd_entries"]]
+    else:
+        k_snap = 0
+        if writer:
+            with sim.timers("output"):
+                snapshot(sim, writer, k_snap)
+        k_snap += 1
+        monitors.sample(force=True)
+        mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    segments = (resumed["segments"] if resumed else []) + [
+        {"from_step": step0, "n_ranks": comm.Get_size(), "git_hash": prov["git_hash"]}]
+    checkpointer = Checkpointer(case, comm, out, sim.t)
+
+    def run_state():
+        return {"case_sha256": prov["case_sha256"], "k_snap": k_snap,
+                "pvd_entries": writer.entries if writer else [], "csv_bytes": monitors.sizes(),
+                "next_sample_t": monitors.next_t, "mass0": mass0, "vol0": vol0, "segments": segments}
+
     t_loop = time.perf_counter()
     last_report = t_loop
     failure = None
     try:
-        for t_next in times[1:]:
-            while sim.t < t_next - 1e-12:
-                dt = plan_dt(sim, t_next)
-                sim.step(dt)
-                if abs(sim.t - t_next) < 1e-12:
-                    sim.t = t_next
-                with sim.timers("monitors"):
-                    monitors.sample()
-                if on_step:
-                    on_step(sim)
-                if rank == 0 and progress == "bar" and time.perf_counter() - last_report > 0.5:
-                    last_report = time.perf_counter()
-                    _progress_bar(sim, case, last_report - t_loop)
-                elif rank == 0 and progress == "log" and (sim.step_count % 100 == 0
-                                                          or time.perf_counter() - last_report > 30):
-                    last_report = time.perf_counter()
-                    elapsed = last_report - t_loop
-                    frac = (sim.t - case.start_s) / (case.end_s - case.start_s)
-                    eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-                    log.info("step %d  t = %.4f s (%.0f %%)  dt = %.3g s  PPE its %d  %.1f steps/s  ETA %.0f s",
-                             sim.step_count, sim.t, 100 * frac, dt, sim.ppe_iterations[-1],
-                             sim.step_count / elapsed, eta)
-                if max_steps and sim.step_count >= max_steps:
-                    break
-            if writer:
-                with sim.timers("output"):
-                    snapshot(sim, writer, k_snap)
-            k_snap += 1
-            if max_steps and sim.step_count >= max_steps:
-                break
+        while pending and not (max_steps and sim.step_count >= max_steps):
+            t_next = pending[0]
+            dt = plan_dt(sim, t_next)
+            sim.step(dt)
+            at_snapshot = abs(sim.t - t_next) < 1e-12
+            if at_snapshot:
+                sim.t = t_next
+            with sim.timers("monitors"):
+                monitors.sample()
+            if on_step:
+                on_step(sim)
+            if rank == 0 and progress == "bar" and time.perf_counter() - last_report > 0.5:
+                last_report = time.perf_counter()
+                _progress_bar(sim, case, last_report - t_loop)
+            elif rank == 0 and progress == "log" and (sim.step_count % 100 == 0
+                                                      or time.perf_counter() - last_report > 30):
+                last_report = time.perf_counter()
+                elapsed = last_report - t_loop
+                frac = (sim.t - case.start_s) / (case.end_s - case.start_s)
+                eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+                log.info("step %d  t = %.4f s (%.0f %%)  dt = %.3g s  PPE its %d  %.1f steps/s  ETA %.0f s",
+                         sim.step_count, sim.t, 100 * frac, dt, sim.ppe_iterations[-1],
+                         (sim.step_count - step0) / elapsed, eta)
+            stopping = bool(max_steps and sim.step_count >= max_steps)
+            if at_snapshot or stopping:
+                # a run stopped by max_steps ends with a snapshot of where it stopped
+                if at_snapshot:
+                    pending.pop(0)
+                if writer:
+                    with sim.timers("output"):
+                        snapshot(sim, writer, k_snap)
+                k_snap += 1
+            if checkpointer.due(sim, at_snapshot):
+                checkpointer.write(sim, run_state())
+        checkpointer.write(sim, run_state())  # the state at the end, to extend the run with --end-time
     except RunFailure as exc:
         failure = exc
     loop_seconds = time.perf_counter() - t_loop
@@ -185,13 +266,15 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         "n_ranks": comm.Get_size(),
         "spacing_m": case.spacing_m,
         "steps": sim.step_count,
+        "steps_this_run": sim.step_count - step0,
+        "restarted_from": str(restart) if restart else None,
         "t_end": sim.t,
         "wall_seconds": time.perf_counter() - wall0,
         "loop_seconds": loop_seconds,
         "phase_seconds": phases,
         "ppe_iterations_mean": float(np.mean(its)) if its else 0.0,
         "ppe_iterations_max": int(np.max(its)) if its else 0,
-        "particle_steps_per_second": n_total * sim.step_count / loop_seconds if loop_seconds > 0 else 0.0,
+        "particle_steps_per_second": n_total * (sim.step_count - step0) / loop_seconds if loop_seconds > 0 else 0.0,
         "mass_relative_change": (sim.total_mass() - mass0) / mass0,
         "fluid_volume_relative_change": (sim.fluid_volume() - vol0) / vol0,
         "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),

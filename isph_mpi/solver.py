@@ -23,7 +23,7 @@ import numpy as np
 from mpi4py import MPI
 
 from . import geometry
-from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
+from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate, owner_of
 from .physics.density import density_geometry, density_split, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_neighbour_lists
@@ -185,14 +185,7 @@ class Simulation:
             self.particle_mass = mass
             gid = np.arange(n, dtype=np.int64)
             # cuts from the (identical on every rank) global set, by work; then keep our slab only
-            order = np.argsort(x[:, 0], kind="stable")
-            cum = np.cumsum(self.work(kind)[order])
-            cuts = np.empty(self.size + 1)
-            cuts[0], cuts[-1] = -np.inf, np.inf
-            for r in range(1, self.size):
-                cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
-            self.cuts = cuts
-            from .parallel.decomposition import owner_of
+            cuts = self.cuts = self._global_cuts(x, kind)
 
             # hydrostatic start: the still-water pressure under the top of each water box (the
             # warm start of the first PPE and the lagged pressure of the wall pairs' air test)
@@ -210,6 +203,69 @@ class Simulation:
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
                                nw=normal[mine].copy(), wd=wall_dist[mine].copy(), body=body[mine].copy())
             del x, kind, gid
+
+    def _global_cuts(self, x, kind):
+        """Slab cuts that share the work of a global particle set (the same on every rank)."""
+        order = np.argsort(x[:, 0], kind="stable")
+        cum = np.cumsum(self.work(kind)[order])
+        cuts = np.empty(self.size + 1)
+        cuts[0], cuts[-1] = -np.inf, np.inf
+        for r in range(1, self.size):
+            cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
+        return cuts
+
+    # ---------------------------------------------------------------------------------------
+    def checkpoint_data(self):
+        """What a checkpoint holds: (global scalars, this rank's arrays, this rank's scalars,
+        this rank's preconditioner rows or None). The global scalars are the same on every rank."""
+        solver_scalars, csr = self.solver.reuse_state()
+        glob = {
+            "t": self.t, "step_count": self.step_count, "dt": self.dt,
+            "steps_since_migration": self.steps_since_migration,
+            "speed_limited": self.comm.allreduce(self.speed_limited),
+            "cuts": [float(c) for c in self.cuts],
+            "ppe_iterations": [int(i) for i in self.ppe_iterations],
+            "n_fluid": self.n_fluid, "n_boundary": self.n_boundary, "particle_mass": self.particle_mass,
+            "slides": [{"state": m.state.as_array().tolist(), "peak_speed": getattr(m, "peak_speed", 0.0),
+                        "stop_time": getattr(m, "stop_time", None), "force": list(f)}
+                       for m, f in zip(self.slides, self.slide_force)],
+        }
+        arrays = {k: getattr(self.owned, k) for k in STATE}
+        return glob, arrays, {"solver": solver_scalars}, csr
+
+    def restore(self, folder):
+        """Continue from checkpoint ``folder`` (instead of :meth:`initialise`), on the same or a
+        different number of ranks."""
+        from .io.checkpoint import read_all_particles, read_marker, read_rank
+        from .slide import SlideState
+
+        with self.timers("startup"):
+            info = read_marker(folder)
+            g = info["simulation"]
+            self.t, self.step_count, self.dt = g["t"], g["step_count"], g["dt"]
+            self.steps_since_migration = g["steps_since_migration"]
+            self.speed_limited = g["speed_limited"] if self.rank == 0 else 0
+            self.ppe_iterations = list(g["ppe_iterations"])
+            self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
+            for m, sl in zip(self.slides, g["slides"]):
+                m.state = SlideState.from_array(sl["state"])
+                m.peak_speed = sl["peak_speed"]
+                if sl["stop_time"] is not None:
+                    m.stop_time = sl["stop_time"]
+            self.slide_force = [tuple(sl["force"]) for sl in g["slides"]]
+            if info["n_ranks"] == self.size:
+                arrays, attrs, csr = read_rank(folder, self.rank)
+                self.cuts = np.array(g["cuts"])
+                self.owned = Owned(**{k: arrays[k] for k in STATE})
+                self.solver.restore(attrs["solver"], csr)
+            else:
+                arrays = read_all_particles(folder, info["n_ranks"])
+                self.cuts = self._global_cuts(arrays["x"], arrays["kind"])
+                mine = owner_of(self.cuts, arrays["x"][:, 0]) == self.rank
+                self.owned = Owned(**{k: arrays[k][mine].copy() for k in STATE})
+                self.steps_since_migration = 0
+                self.solver.restore({"setups": 0, "fallbacks": 0, "since_setup": None})
+        return info
 
     def global_counts(self):
         o = self.owned

@@ -63,6 +63,16 @@ def test_particle_leaving_the_domain_stops_the_run(tmp_path):
     assert r.returncode == 3, r.stderr[-2000:]
     assert "left domain.box_m" in r.stderr and "Traceback" not in r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ln.startswith("isph_mpi: error")]) == 1
+    # the last good checkpoint is kept, before the failure, and it restarts
+    from isph_mpi.io.checkpoint import find_checkpoint, read_marker
+
+    import json
+
+    t_fail = json.loads((out / "summary.json").read_text())["t_end"]
+    t_ckpt = read_marker(find_checkpoint(out))["t"]
+    assert 0 < t_ckpt < t_fail
+    r = _run([str(case), "--out", str(out), "--end-time", "0.25", "--quiet", "--restart", "latest"], tmp_path)
+    assert r.returncode == 3 and "left domain.box_m" in r.stderr, r.stderr[-2000:]
 
 
 @pytest.mark.serial

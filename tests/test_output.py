@@ -34,3 +34,19 @@ def test_output_folder(shared_dir):
     prov = s["provenance"]
     assert prov["case_sha256"] and prov["git_hash"] and "ppe_ksp_type" in prov["petsc_options"]
     assert (shared_dir / "case.toml").read_text() == c.text
+
+
+def test_provenance_in_vtk_field_data(shared_dir):
+    """Every .vtu piece carries the run's provenance and its time as VTK field data."""
+    from isph_mpi.io.output import read_field_data
+
+    comm = MPI.COMM_WORLD
+    summary, _ = run_case(case("hydrostatic", end_s=0.1), shared_dir, comm, progress=None)
+    comm.Barrier()
+    prov = summary["provenance"]
+    for t, pvtu in read_pvd(shared_dir / "particles.pvd"):
+        for r in range(comm.Get_size()):
+            fd = read_field_data(pvtu.parent / f"{pvtu.stem}_r{r:04d}.vtu")
+            assert fd["git_hash"] == prov["git_hash"] and fd["case_sha256"] == prov["case_sha256"]
+            assert fd["n_ranks"] == comm.Get_size() and fd["TimeValue"] == t
+            assert "-ppe_pc_type gamg" in fd["petsc_options"]

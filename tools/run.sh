@@ -10,4 +10,5 @@ if [[ -z "$CASE" || "$CASE" == -* ]]; then
 else
     shift
 fi
-exec mpirun -n "${ISPH_RANKS:-2}" "$ROOT/.venv/bin/python" -m isph_mpi "$CASE" "$@"
+MPIRUN="$(command -v mpirun.mpich || command -v mpirun)"
+exec "$MPIRUN" -n "${ISPH_RANKS:-2}" "$ROOT/.venv/bin/python" -m isph_mpi "$CASE" "$@"

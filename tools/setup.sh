@@ -2,8 +2,9 @@
 # One set-up recipe for isph_mpi, used by README commands, .ci/run and the Dockerfile.
 #
 # Creates .venv in the checkout and installs everything missing:
-#   1. Debian packages: liblapack-dev, mpich + libmpich-dev (MPI at the fixed prefix /usr).
-#   2. mpi4py built from source against /usr/bin/mpicc (no bundled MPI wheel).
+#   1. Debian packages: liblapack-dev, mpich + libmpich-dev (MPI at the fixed prefix /usr),
+#      ParaView's pvpython (optional, see below).
+#   2. mpi4py built from source against /usr/bin/mpicc.mpich (no bundled MPI wheel).
 #   3. PETSc (built from source once, ~25-30 min on 2 cores) and petsc4py, as wheels kept in
 #      $ISPH_WHEELS (default ~/.cache/isph_mpi/wheels) so that later set-ups take a minute.
 #      The wheels link only against /usr MPI and /usr LAPACK, so they work from any clone.
@@ -25,17 +26,26 @@ if [[ -f "$STAMP" && "$STAMP" -nt "$ROOT/pyproject.toml" && "$STAMP" -nt "$ROOT/
 fi
 
 # 1. system packages ---------------------------------------------------------------------
+# ParaView (paraview + python3-paraview: pvpython, about 450 MB, 1-2 minutes) is for the test
+# that opens a run with ParaView's own reader; ISPH_NO_PARAVIEW=1 leaves it out (that test skips).
 missing=()
-for pkg in liblapack-dev mpich libmpich-dev pkg-config; do
+wanted=(liblapack-dev mpich libmpich-dev pkg-config)
+[[ -z "${ISPH_NO_PARAVIEW:-}" ]] && wanted+=(paraview python3-paraview)
+for pkg in "${wanted[@]}"; do
     dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
 done
+SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
 if (( ${#missing[@]} )); then
     log "installing Debian packages: ${missing[*]}"
-    SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
-export MPICC=/usr/bin/mpicc MPICXX=/usr/bin/mpicxx
+# ParaView brings Open MPI, whose alternatives rank above MPICH's: keep mpirun and mpicc on MPICH
+if [[ -x /usr/bin/mpirun.mpich ]]; then
+    $SUDO update-alternatives --quiet --set mpirun /usr/bin/mpirun.mpich
+    $SUDO update-alternatives --quiet --set mpi /usr/bin/mpicc.mpich
+fi
+export MPICC=/usr/bin/mpicc.mpich MPICXX=/usr/bin/mpicxx.mpich
 
 # 2. virtual environment -----------------------------------------------------------------
 if [[ ! -x "$VENV/bin/python" ]]; then
@@ -51,7 +61,7 @@ have_wheel() { compgen -G "$WHEELS/$1-$2-*.whl" >/dev/null; }
 
 # 3a. mpi4py against Debian's MPICH ------------------------------------------------------
 if ! have_wheel mpi4py "$MPI4PY_VERSION"; then
-    log "building mpi4py $MPI4PY_VERSION against /usr/bin/mpicc"
+    log "building mpi4py $MPI4PY_VERSION against $MPICC"
     "${PIP[@]}" wheel --no-deps --no-binary=mpi4py -w "$WHEELS" "mpi4py==$MPI4PY_VERSION"
 fi
 "${PIP[@]}" install --no-index --find-links "$WHEELS" "mpi4py==$MPI4PY_VERSION"

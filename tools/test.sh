@@ -10,8 +10,9 @@ PY="$ROOT/.venv/bin/python"
 cd "$ROOT"
 export PYTHONDONTWRITEBYTECODE=1 OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 NP="${ISPH_TEST_RANKS:-2}"
+MPIRUN="$(command -v mpirun.mpich || command -v mpirun)"  # the MPICH the wheels were built with
 echo "[test] MPI session on $NP ranks"
-timeout 3000 mpirun -n "$NP" "$PY" -m pytest -p no:cacheprovider -q -m "not serial" tests "$@"
+timeout 3000 "$MPIRUN" -n "$NP" "$PY" -m pytest -p no:cacheprovider -q -m "not serial" tests "$@"
 echo "[test] serial session (command line)"
 timeout 1200 "$PY" -m pytest -p no:cacheprovider -q -m serial tests "$@"
 echo "[test] all passed"

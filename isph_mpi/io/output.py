@@ -58,14 +58,48 @@ def point_fields(v, p, rho, kind, gid, rank, fs):
     }
 
 
-class SnapshotWriter:
-    """Writes one step's pieces and keeps the ``.pvd`` series up to date (rank 0)."""
+def vtk_field_data(prov):
+    """The run's provenance as VTK field data (shown in ParaView's Information panel)."""
+    fd = {
+        "isph_mpi_version": prov["isph_mpi_version"],
+        "git_hash": prov["git_hash"],
+        "case_file": prov["case_file"] or "",
+        "case_sha256": prov["case_sha256"],
+        "n_ranks": int(prov["n_ranks"]),
+        "petsc_options": " ".join(f"-{k} {v}".strip() for k, v in prov["petsc_options"].items()),
+    }
+    if prov.get("restarted_from"):
+        fd["restarted_from"] = prov["restarted_from"]
+    return fd
 
-    def __init__(self, out_dir, comm, name="particles"):
+
+def _field_data_xml(field_data):
+    """``<FieldData>`` for a .vtu: strings as VTK String arrays (ASCII character codes, each
+    string ended by 0, as VTK's own writer does), numbers as one-tuple arrays."""
+    rows = []
+    for name, v in field_data.items():
+        if isinstance(v, str):
+            codes = " ".join(str(b) for b in v.encode("utf-8")) + (" 0" if v else "0")
+            rows.append(f'      <Array type="String" Name="{name}" NumberOfTuples="1" format="ascii">{codes}</Array>')
+        else:
+            typ = "Int64" if isinstance(v, (int, np.integer)) else "Float64"
+            rows.append(f'      <DataArray type="{typ}" Name="{name}" NumberOfTuples="1" format="ascii">{v!r}</DataArray>')
+    return ("    <FieldData>\n" + "\n".join(rows) + "\n    </FieldData>\n").encode()
+
+
+class SnapshotWriter:
+    """Writes one step's pieces and keeps the ``.pvd`` series up to date (rank 0).
+
+    Every piece carries ``field_data`` (the run's provenance, :func:`vtk_field_data`) and the
+    step's ``TimeValue`` as VTK field data; meshio writes point data only, so the
+    ``<FieldData>`` element is put into meshio's file before it is renamed into place."""
+
+    def __init__(self, out_dir, comm, name="particles", field_data=None):
         self.out = Path(out_dir)
         self.vtk_dir = self.out / "vtk"
         self.comm = comm
         self.name = name
+        self.field_data = dict(field_data or {})
         self.entries = []  # (time, relative pvtu path)
         if comm.Get_rank() == 0:
             self.vtk_dir.mkdir(parents=True, exist_ok=True)
@@ -80,6 +114,10 @@ class SnapshotWriter:
         piece = self.vtk_dir / f"{stem}_r{rank:04d}.vtu"
         tmp = piece.with_name(f".{piece.name}.tmp.vtu")
         meshio.write(tmp, meshio.Mesh(pts, cells, point_data=fields), binary=True, compression="zlib")
+        text = tmp.read_bytes()
+        tag = b"<UnstructuredGrid>"
+        at = text.index(tag) + len(tag)
+        tmp.write_bytes(text[:at] + b"\n" + _field_data_xml({**self.field_data, "TimeValue": float(time)}) + text[at:])
         os.replace(tmp, piece)
         self.comm.Barrier()
         if rank == 0:
@@ -105,6 +143,35 @@ class SnapshotWriter:
         atomic_write_text(self.out / f"{self.name}.pvd", text)
 
 
+def read_piece(path):
+    """One .vtu piece with meshio, which reads no VTK String arrays: the field data (provenance,
+    read it with ParaView or :func:`read_field_data`) is cut out first."""
+    import re
+    import tempfile
+
+    text = re.sub(rb"<FieldData>.*?</FieldData>\s*", b"", Path(path).read_bytes(), count=1, flags=re.S)
+    with tempfile.NamedTemporaryFile(suffix=".vtu") as tmp:  # meshio reads from paths only
+        tmp.write(text)
+        tmp.flush()
+        return meshio.read(tmp.name, file_format="vtu")
+
+
+def read_field_data(path):
+    """The field data of a .vtu piece written by :class:`SnapshotWriter` (name -> str or number)."""
+    import re
+
+    text = Path(path).read_bytes()
+    block = re.search(rb"<FieldData>(.*?)</FieldData>", text, flags=re.S)
+    out = {}
+    for m in re.finditer(rb'<(?:Data)?Array type="(\w+)" Name="([^"]+)"[^>]*>([^<]*)<', block.group(1) if block else b""):
+        typ, name, body = m.group(1).decode(), m.group(2).decode(), m.group(3).split()
+        if typ == "String":
+            out[name] = bytes(int(c) for c in body[:-1]).decode("utf-8")
+        else:
+            out[name] = (int if typ.startswith("Int") else float)(body[0])
+    return out
+
+
 def read_pvtu_points(pvtu_path):
     """Read all pieces of one ``.pvtu`` step (for tests and post-processing): points and point data."""
     import xml.etree.ElementTree as ET
@@ -113,7 +180,7 @@ def read_pvtu_points(pvtu_path):
     root = ET.parse(pvtu_path).getroot()
     pts, data = [], {}
     for piece in root.iter("Piece"):
-        mesh = meshio.read(pvtu_path.parent / piece.attrib["Source"])
+        mesh = read_piece(pvtu_path.parent / piece.attrib["Source"])
         pts.append(mesh.points[:, :2])
         for k, v in mesh.point_data.items():
             data.setdefault(k, []).append(v)

@@ -12,6 +12,11 @@ particles keep their owners and order (no migration, see ``Simulation``), the ma
 a good preconditioner for step n+1: we rebuild it every ``reuse_steps`` steps (option
 ``-ppe_reuse_steps``, default 5; 1 rebuilds every step) or when a solve needs more than twice the
 iterations of the last rebuild. It is still symmetric positive definite, so CG applies.
+
+Checkpoints. With ``keep_setup_matrix`` the solver keeps the CSR rows of the matrix its current
+preconditioner was built from (about 400 bytes per fluid particle), so that a checkpoint can
+carry the reuse state and a restart on the same ranks rebuilds exactly the same preconditioner
+(:meth:`reuse_state`, :meth:`restore`): the restarted run repeats the uninterrupted one bit for bit.
 """
 from __future__ import annotations
 
@@ -67,11 +72,55 @@ class PPESolver:
         self.setups = 0
         self.fallbacks = 0
         self._fallback = None
+        self.keep_setup_matrix = False
+        self._setup_csr = None
 
     def options_used(self):
         """The PETSc options of the PPE actually in effect (for provenance)."""
         opts = PETSc.Options().getAll()
         return {k: v for k, v in sorted(opts.items())}
+
+    def _matrix(self, n_local, indptr, cols, vals):
+        n_global = self.comm.allreduce(n_local)
+        it = PETSc.IntType
+        A = PETSc.Mat().createAIJ(size=((n_local, n_global), (n_local, n_global)),
+                                  csr=(indptr.astype(it, copy=False), cols.astype(it, copy=False), vals),
+                                  comm=self.comm)
+        A.assemble()
+        return A
+
+    def _fresh(self):
+        """Forget the preconditioner: the next solve builds it from its matrix alone (PETSc
+        cannot change the local size of a KSP in use, and a reset KSP makes every set-up
+        depend only on its matrix, which restarts rely on)."""
+        self.ksp.reset()
+        self.ksp.setFromOptions()
+        self.ksp.getPC().setReusePreconditioner(False)
+
+    def reuse_state(self):
+        """Scalars and the owned CSR rows behind the current preconditioner (for a checkpoint)."""
+        scalars = {"n_local": self._n_local, "since_setup": self._since_setup, "setup_its": self._setup_its,
+                   "last_its": self.iterations[-1] if self.iterations else None,
+                   "setups": self.setups, "fallbacks": self.fallbacks}
+        return scalars, self._setup_csr
+
+    def restore(self, scalars, csr=None):
+        """Continue from :meth:`reuse_state`: counters, and with ``csr`` (same ranks, same rows)
+        the preconditioner rebuilt from the very matrix it was built from before."""
+        self.setups, self.fallbacks = scalars["setups"], scalars["fallbacks"]
+        if csr is None or scalars["since_setup"] is None:
+            return  # a fresh preconditioner at the next solve
+        n_local = scalars["n_local"]
+        A = self._matrix(n_local, *csr)
+        self._fresh()
+        self.ksp.setOperators(A)
+        self.ksp.setUp()
+        A.destroy()
+        self._n_local = n_local
+        self._since_setup, self._setup_its = scalars["since_setup"], scalars["setup_its"]
+        if scalars["last_its"] is not None:
+            self.iterations.append(scalars["last_its"])
+        self._setup_csr = csr if self.keep_setup_matrix else None
 
     def solve(self, n_local, indptr, cols, vals, rhs, guess, same_ordering=False):
         """Solve ``A p = rhs``; returns the owned pressure, the iteration count and the reason.
@@ -79,24 +128,18 @@ class PPESolver:
         ``same_ordering`` says that rows mean the same particles as in the last call, which
         allows the preconditioner to be reused.
         """
-        n_global = self.comm.allreduce(n_local)
-        it = PETSc.IntType
-        A = PETSc.Mat().createAIJ(size=((n_local, n_global), (n_local, n_global)),
-                                  csr=(indptr.astype(it, copy=False), cols.astype(it, copy=False), vals),
-                                  comm=self.comm)
-        A.assemble()
+        A = self._matrix(n_local, indptr, cols, vals)
         b = A.createVecLeft()
         x = A.createVecRight()
         b.setArray(rhs)
         x.setArray(guess)
         if n_local != self._n_local:
-            # PETSc cannot change the local size of the operators of a KSP in use
-            self.ksp.reset()
-            self.ksp.setFromOptions()
             self._n_local = n_local
             same_ordering = False
         reuse = (same_ordering and self._since_setup is not None and self._since_setup + 1 < self.reuse_steps
                  and self.iterations and self.iterations[-1] <= 2 * max(self._setup_its, 5))
+        if not reuse:
+            self._fresh()
         self.ksp.getPC().setReusePreconditioner(bool(reuse))
         self.ksp.setOperators(A)
         self.ksp.solve(b, x)
@@ -104,7 +147,7 @@ class PPESolver:
         its = self.ksp.getIterationNumber()
         if reason < 0 and reuse:
             # the reused preconditioner no longer fits: rebuild it and solve again
-            self.ksp.getPC().setReusePreconditioner(False)
+            self._fresh()
             self.ksp.setOperators(A)
             x.setArray(guess)
             self.ksp.solve(b, x)
@@ -139,6 +182,8 @@ class PPESolver:
             self._since_setup = 0
             self._setup_its = its
             self.setups += 1
+            if self.keep_setup_matrix:
+                self._setup_csr = (indptr, cols, vals)
         return p, its, reason
 
     def view(self):
