@@ -47,6 +47,8 @@ class Slide:
     stop_deceleration_m_s2: float
     area_m2: float
     density_ratio: float
+    table_interpolation: str = "pchip"
+    fill: str = "layers"
 
 
 @dataclass(frozen=True)
@@ -242,6 +244,10 @@ ARRAY_SCHEMA = {
         "table_file": (str, "", None, "a two-column file (t in s, s in m), relative to the case file"),
         "table_s_m": (list, [], None, "a list of [t, s] pairs"),
         "table_scale": (float, 1.0, _pos, "a factor turning the table's displacement into m"),
+        "fill": (str, "layers", lambda v: v in ("layers", "lattice"),
+                 "\"layers\" (rows along each face) or \"lattice\" (rows along the direction of motion)"),
+        "table_interpolation": (str, "pchip", lambda v: v in ("pchip", "linear"),
+                                "\"pchip\" (monotone cubic: continuous velocity) or \"linear\""),
     },
     "water": {
         "name": (str, REQUIRED, None, "a name"),
@@ -378,7 +384,8 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         rho_f = sec["fluid"]["density_kg_m3"]
         slides.append(Slide(d["name"], poly, direction, d["density_kg_m3"], d["motion"], d["friction_coefficient"],
                             d["stop_distance_m"], d["added_mass_coefficient"], d["terminal_velocity_m_s"], table,
-                            d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f))
+                            d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
+                            d["table_interpolation"], d["fill"]))
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
 

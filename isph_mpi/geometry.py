@@ -205,6 +205,31 @@ def _inside_polygon(points, poly):
     return inside
 
 
+def push_out_of_polygon(x, v, poly, v_body, margin):
+    """Fluid points that ended a step inside a rigid body's polygon ``poly``: each is put back at
+    ``margin`` outside the nearest face and loses the velocity component (relative to the body's
+    ``v_body``) into that face. Returns the new x, v and the mask of points moved.
+
+    A guard, not the physics: the PPE's Neumann condition keeps water out of a body, but a
+    particle squeezed into an acute corner that slides along a wall (the Heinrich wedge's lower
+    tip) can be overtaken by the body within one step."""
+    poly = np.asarray(poly, dtype=float)
+    inside = _inside_polygon(x, poly)
+    if not inside.any():
+        return x, v, inside
+    b = np.roll(poly, -1, axis=0)
+    area = 0.5 * np.sum(poly[:, 0] * b[:, 1] - b[:, 0] * poly[:, 1])
+    t = (b - poly) / np.hypot(*(b - poly).T)[:, None]
+    n_out = np.column_stack([t[:, 1], -t[:, 0]]) if area > 0 else np.column_stack([-t[:, 1], t[:, 0]])
+    c, _, e = nearest_on_outline(x[inside], poly)
+    x, v = x.copy(), v.copy()
+    x[inside] = c + margin * n_out[e]
+    u_rel = v[inside] - np.asarray(v_body)
+    un = np.einsum("pk,pk->p", u_rel, n_out[e])
+    v[inside] -= np.minimum(un, 0.0)[:, None] * n_out[e]
+    return x, v, inside
+
+
 def slide_outline(slide):
     """The slide's closed outline as a wall polyline with the fluid outside."""
     from .case import Wall
@@ -215,10 +240,46 @@ def slide_outline(slide):
     return Wall(slide.name, tuple(poly + poly[:2]), side)
 
 
+def nearest_on_outline(points, poly):
+    """For each point: the nearest point of the closed polygon's outline, its distance and the
+    index of that edge (edge e runs from vertex e to vertex e + 1)."""
+    a = np.asarray(poly, dtype=float)
+    d = np.roll(a, -1, axis=0) - a
+    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
+    s = np.clip(np.einsum("pek,ek->pe", points[:, None, :] - a[None], d) / length2[None], 0.0, 1.0)
+    c = a[None] + s[..., None] * d[None]  # (points, edges, 2)
+    dist = np.hypot(points[:, None, 0] - c[..., 0], points[:, None, 1] - c[..., 1])
+    e = np.argmin(dist, axis=1)
+    k = np.arange(len(points))
+    return c[k, e], dist[k, e], e
+
+
 def slide_particles(slide, dx, n_layers):
-    """Boundary particles of a slide: ``n_layers`` rows inside each face (corners filled), or the
-    whole cross-section where it is thinner than that."""
+    """Boundary particles of a slide and its closed outline.
+
+    ``slide.fill == "layers"``: ``n_layers`` rows inside each face (corners filled), or the whole
+    cross-section where it is thinner than that; right for a polygon of a few long faces (the
+    Heinrich wedge). ``"lattice"``: a square lattice aligned with the slide's direction of motion,
+    its first row dx/2 above the face that lies on the incline, kept inside the polygon within
+    ``n_layers`` dx of the outline; right for a sampled curve (many short faces, where face
+    layers come out ragged) and for a thin body lying on an incline, whose rows then continue
+    the incline's own wall rows."""
     outline = slide_outline(slide)
+    if getattr(slide, "fill", "layers") == "lattice":
+        poly = np.asarray(slide.polygon_m, dtype=float)
+        t = np.asarray(slide.direction, dtype=float)
+        t /= np.linalg.norm(t)
+        n = np.array([-t[1], t[0]])
+        if n[1] < 0:
+            n = -n
+        xi, eta = (poly - poly[0]) @ t, (poly - poly[0]) @ n
+        i = np.arange(int(np.ceil((xi.max() - xi.min()) / dx)))
+        j = np.arange(int(np.ceil((eta.max() - eta.min()) / dx)))
+        I, J = np.meshgrid(xi.min() + (i + 0.5) * dx, eta.min() + (j + 0.5) * dx, indexing="ij")
+        pts = poly[0] + I.reshape(-1, 1) * t + J.reshape(-1, 1) * n
+        pts = pts[_inside_polygon(pts, poly)]
+        pts = pts[nearest_on_outline(pts, poly)[1] <= n_layers * dx]
+        return pts, outline
     p = wall_particles(outline, dx, n_layers)
     p = p[_inside_polygon(p, slide.polygon_m)]
     # the closing segment repeats the first: drop duplicates

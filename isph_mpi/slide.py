@@ -9,8 +9,11 @@ Motions
 * ``lncosh``: ``s = s0 ln cosh(t/t0)``, ``t0 = u_t/a0``, ``s0 = u_t^2/a0``,
   ``a0 = g sin(theta) (gamma - 1)/(gamma + C_m)`` (Watts 1998; Grilli & Watts 2005), braking at
   ``stop_deceleration_m_s2`` so that it comes to rest at ``stop_distance_m`` (0: instant stop).
-* ``table``: displacement against time from a two-column file or an inline list, linearly
-  interpolated (velocity and acceleration from the interpolant's slopes).
+* ``table``: displacement against time from a two-column file or an inline list, interpolated
+  by a monotone cubic (PCHIP, the default: continuous velocity, bounded acceleration, no overshoot
+  of noisy measured tables) or linearly (``table_interpolation``); velocity and acceleration are
+  the interpolant's derivatives. After the table's last time the slide brakes to rest at
+  ``stop_deceleration_m_s2`` from its last velocity (0: it stops there at once).
 * ``free``: ``m s'' = m g sin(theta) - F_friction + F_fluid . t_hat`` with Coulomb friction
   ``mu N``, ``N = m g cos(theta) - F_fluid . n_hat >= 0`` (``n_hat`` the incline's outward normal),
   static when the driving force is below ``mu N``, and a stop at ``stop_distance_m``: the slide
@@ -71,6 +74,10 @@ class SlideMotion:
         self.faces = None  # face sample points at rest, built on first use (body_pressure_force)
         if spec.motion == "table":
             self._t, self._s = np.asarray(spec.table[0], float), np.asarray(spec.table[1], float)
+            if spec.table_interpolation == "pchip":
+                from scipy.interpolate import PchipInterpolator
+
+                self._pchip = PchipInterpolator(self._t, self._s)
 
     def _lncosh(self, t):
         sp = self.spec
@@ -118,25 +125,39 @@ class SlideMotion:
                 return s, v, a
             s, v, a = self._lncosh(t)
         else:
-            tt, ss = self._t, self._s
+            tt = self._t
             if t <= tt[0]:
-                return float(ss[0]), 0.0, 0.0
+                return float(self._s[0]), 0.0, 0.0
             if t >= tt[-1]:
-                return float(ss[-1]), 0.0, 0.0
-            k = int(np.searchsorted(tt, t, side="right")) - 1
-            k = min(max(k, 0), len(tt) - 2)
-            v = (ss[k + 1] - ss[k]) / (tt[k + 1] - tt[k])
-            s = ss[k] + v * (t - tt[k])
-            # acceleration: slope change between neighbouring intervals, spread over the interval
-            if 0 < k < len(tt) - 2:
-                vp = (ss[k] - ss[k - 1]) / (tt[k] - tt[k - 1])
-                vn = (ss[k + 2] - ss[k + 1]) / (tt[k + 2] - tt[k + 1])
-                a = (vn - vp) / (tt[k + 2] - tt[k - 1]) * 2.0 if tt[k + 2] > tt[k - 1] else 0.0
+                s, v, a = self._table(tt[-1])
+                b = sp.stop_deceleration_m_s2
+                tau = t - tt[-1]
+                if b <= 0 or v <= 0 or tau >= v / b:
+                    s = s + (v * v / (2 * b) if b > 0 and v > 0 else 0.0)
+                    v = a = 0.0
+                else:
+                    s, v, a = s + v * tau - 0.5 * b * tau * tau, v - b * tau, -b
             else:
-                a = 0.0
+                s, v, a = self._table(t)
         if s >= sp.stop_distance_m:
             return sp.stop_distance_m, 0.0, 0.0
         return s, v, a
+
+    def _table(self, t):
+        """Displacement, velocity and acceleration of the table's interpolant at ``t``."""
+        if self.spec.table_interpolation == "pchip":
+            f = self._pchip
+            return float(f(t)), float(f(t, 1)), float(f(t, 2))
+        tt, ss = self._t, self._s
+        k = min(max(int(np.searchsorted(tt, t, side="right")) - 1, 0), len(tt) - 2)
+        v = (ss[k + 1] - ss[k]) / (tt[k + 1] - tt[k])
+        # acceleration: slope change between neighbouring intervals, spread over the interval
+        a = 0.0
+        if 0 < k < len(tt) - 2 and tt[k + 2] > tt[k - 1]:
+            vp = (ss[k] - ss[k - 1]) / (tt[k] - tt[k - 1])
+            vn = (ss[k + 2] - ss[k + 1]) / (tt[k + 2] - tt[k + 1])
+            a = (vn - vp) / (tt[k + 2] - tt[k - 1]) * 2.0
+        return float(ss[k] + v * (t - tt[k])), float(v), float(a)
 
     def advance(self, t, dt, force):
         """State at ``t + dt`` given the fluid force (N/m, vector) from the last solve."""
@@ -150,7 +171,8 @@ class SlideMotion:
         st = self.state
         if self.spec.motion != "free":
             s, v, a = self._prescribed(t + dt)
-            self.state = SlideState(s, v, a, s >= self.spec.stop_distance_m, tuple(force))
+            at_rest = self.spec.motion == "table" and t + dt >= self._t[-1] and v == 0.0
+            self.state = SlideState(s, v, a, s >= self.spec.stop_distance_m or at_rest, tuple(force))
             return self.state
         if st.stopped:
             self.state = SlideState(st.s, 0.0, 0.0, True, tuple(force))

@@ -158,6 +158,7 @@ class Simulation:
         self.halo_width = 2.0 * self.h + 0.6 * self.h + self.stray_margin
         self.steps_since_migration = 0
         self.speed_limited = 0
+        self.pushed_out = 0
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -223,6 +224,7 @@ class Simulation:
             "t": self.t, "step_count": self.step_count, "dt": self.dt,
             "steps_since_migration": self.steps_since_migration,
             "speed_limited": self.comm.allreduce(self.speed_limited),
+            "pushed_out": self.comm.allreduce(self.pushed_out),
             "cuts": [float(c) for c in self.cuts],
             "ppe_iterations": [int(i) for i in self.ppe_iterations],
             "n_fluid": self.n_fluid, "n_boundary": self.n_boundary, "particle_mass": self.particle_mass,
@@ -245,6 +247,7 @@ class Simulation:
             self.t, self.step_count, self.dt = g["t"], g["step_count"], g["dt"]
             self.steps_since_migration = g["steps_since_migration"]
             self.speed_limited = g["speed_limited"] if self.rank == 0 else 0
+            self.pushed_out = g.get("pushed_out", 0) if self.rank == 0 else 0
             self.ppe_iterations = list(g["ppe_iterations"])
             self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
             for m, sl in zip(self.slides, g["slides"]):
@@ -433,6 +436,17 @@ class Simulation:
                 x_new += dr
                 v_new += np.einsum("iab,ib->ia", grad_u, dr)
 
+        for k, motion in enumerate(self.slides):
+            # no water inside a slide (see geometry.push_out_of_polygon): counted in summary.json
+            st = motion.state
+            poly = np.asarray(motion.spec.polygon_m) + st.s * motion.t_hat
+            lo, hi = poly.min(axis=0), poly.max(axis=0)
+            near = fluid & np.all((x_new >= lo) & (x_new <= hi), axis=1)
+            if near.any():
+                xn, vn, moved = geometry.push_out_of_polygon(x_new[near], v_new[near], poly, st.v * motion.t_hat,
+                                                             0.5 * self.dx)
+                x_new[near], v_new[near] = xn, vn
+                self.pushed_out += int(moved.sum())
         if c.max_speed_m_s > 0:
             # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is slowed
             # to it (counted in summary.json as speed_limited_particle_steps)

@@ -13,13 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from common import pyplot, snapshots
-
-
-def read_csv(path):
-    lines = [ln for ln in Path(path).read_text().splitlines() if not ln.startswith("#")]
-    names = lines[0].split(",")
-    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
-    return names, data
+from isph_mpi.analysis import read_series as read_csv
 
 
 def leading_crest(t, eta, threshold=0.005):

@@ -78,3 +78,37 @@ def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
     speed = np.polyfit(arrivals, [3.0, 4.0, 5.0], 1)[0]
     print(f"crest arrivals {arrivals}, speed {speed:.3f} m/s = {speed / np.sqrt(9.81):.3f} sqrt(gh)")
     assert abs(speed / np.sqrt(9.81) - 1.0) < 0.15
+
+
+def test_gauges_on_one_and_two_ranks_agree():
+    """The Heinrich gauges (x = 3, 4, 5 m: on both sides of the 2-rank slab cut) over the first
+    0.2 s, sampled every 0.01 s, on one rank (each rank runs it on its own core) and on the world
+    communicator, with a tight PPE tolerance: the series agree to 1e-6 m."""
+    world = MPI.COMM_WORLD
+    tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}
+
+    def run(comm):
+        c = case("heinrich1992", spacing_m=0.04)
+        c.petsc_options = tight
+        sim = Simulation(c, comm)
+        sim.initialise()
+        monitors = Monitors(sim, None)
+        rows = [[0.0, *monitors.sample(force=True)["gauges"]]]
+
+        def watch(s):
+            vals = monitors.sample()
+            if vals:
+                rows.append([s.t, *vals["gauges"]])
+
+        run_to(sim, 0.2, on_step=watch)
+        return np.array(rows), sim
+
+    ref, _ = run(MPI.COMM_SELF)
+    par, sim = run(world)
+    assert ref.shape == par.shape and ref.shape[0] >= 20
+    assert np.array_equal(ref[:, 0], par[:, 0])
+    assert np.all(np.isfinite(par[:, 1:]))
+    dev = world.allreduce(float(np.max(np.abs(ref[:, 1:] - par[:, 1:]))), op=MPI.MAX)
+    print(f"1 vs {world.Get_size()} ranks: gauges differ by at most {dev:.2e} m over 0.2 s; "
+          f"slab cuts {sim.cuts[1:-1]}")
+    assert dev < 1e-6

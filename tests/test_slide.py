@@ -45,16 +45,40 @@ stop_distance_m = 0.2
 """
 
 
-def test_prescribed_table_is_reproduced():
-    table = "[[0.0, 0.0], [0.1, 0.002], [0.2, 0.01], [0.3, 0.03], [0.4, 0.05]]"
-    c = _case(WEDGE + f'motion = "table"\ntable_s_m = {table}\n')
+TABLE = "[[0.0, 0.0], [0.1, 0.002], [0.2, 0.01], [0.3, 0.03], [0.4, 0.05]]"
+
+
+@pytest.mark.parametrize("interp", ["linear", "pchip"])
+def test_prescribed_table_is_reproduced(interp):
+    c = _case(WEDGE + f'motion = "table"\ntable_s_m = {TABLE}\ntable_interpolation = "{interp}"\n'
+              + "stop_deceleration_m_s2 = 0.0\n")
     m = SlideMotion(c.slides[0], (0.0, -G))
     t, s = np.array(c.slides[0].table)
     for tk, sk in zip(t[1:], s[1:]):
         st = m.advance(tk - 0.01, 0.01, (0.0, 0.0))
         assert st.s == pytest.approx(sk, abs=1e-12)
     st = m.advance(0.25, 0.0, (0.0, 0.0))
-    assert st.s == pytest.approx(0.02, abs=1e-12) and st.v == pytest.approx(0.2, rel=1e-12)
+    if interp == "linear":
+        assert st.s == pytest.approx(0.02, abs=1e-12) and st.v == pytest.approx(0.2, rel=1e-12)
+    else:
+        # monotone cubic: between the neighbouring values, velocity continuous across the knots
+        assert 0.01 < st.s < 0.03 and st.v > 0
+        for tk in t[1:-1]:
+            assert m.advance(tk - 1e-7, 0.0, (0, 0)).v == pytest.approx(m.advance(tk + 1e-7, 0.0, (0, 0)).v, abs=1e-5)
+    # after the table: at rest at its last value (no braking asked for)
+    st = m.advance(0.5, 0.0, (0.0, 0.0))
+    assert st.s == pytest.approx(0.05, abs=1e-12) and st.v == 0.0 and st.stopped
+
+
+def test_table_end_brakes_to_rest():
+    """Past its last time a table slide brakes at stop_deceleration_m_s2 from its last speed."""
+    c = _case(WEDGE + f'motion = "table"\ntable_s_m = {TABLE}\nstop_deceleration_m_s2 = 2.0\n')
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    s1, v1, _ = m._table(0.4)
+    st = m.advance(0.4, 0.05, (0.0, 0.0))
+    assert st.v == pytest.approx(v1 - 2.0 * 0.05) and st.a == -2.0 and not st.stopped
+    st = m.advance(0.4 + v1 / 2.0, 0.01, (0.0, 0.0))
+    assert st.v == 0.0 and st.stopped and st.s == pytest.approx(s1 + v1 * v1 / 4.0, rel=1e-12)
 
 
 def test_lncosh_law():
@@ -129,3 +153,41 @@ def test_lncosh_brakes_to_rest_at_the_stop():
     assert s[-1] == pytest.approx(0.693, abs=1e-9) and v[-1] == 0.0
     assert np.all(np.diff(s) >= -1e-12)  # never moves back
     assert np.max(np.abs(np.diff(v))) < 10.0 * 1e-4 * 1.01  # velocity continuous: |dv| <= b dt
+
+
+def test_push_out_of_polygon():
+    """A point inside a body goes to margin outside the nearest face, its velocity into that
+    face (relative to the body) removed; points outside are untouched."""
+    from isph_mpi.geometry import push_out_of_polygon
+
+    square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    x = np.array([[0.9, 0.5], [0.5, 0.05], [1.5, 0.5]])
+    v = np.array([[-1.0, 0.3], [0.2, -0.5], [-1.0, 0.0]])
+    for poly in (square, square[::-1]):  # either orientation
+        xn, vn, moved = push_out_of_polygon(x, v, poly, np.array([0.5, 0.0]), 0.1)
+        assert moved.tolist() == [True, True, False]
+        assert np.allclose(xn[0], [1.1, 0.5]) and np.allclose(vn[0], [0.5, 0.3])  # u_rel.n = -1.5 removed
+        assert np.allclose(xn[1], [0.5, -0.1]) and np.allclose(vn[1], [0.2, -0.5])  # moving out already
+        assert np.array_equal(xn[2], x[2]) and np.array_equal(vn[2], v[2])
+
+
+def test_lattice_fill_follows_the_incline():
+    """The Zhou & Teng slide (a sampled cosine curve on a 10 deg incline) filled as a lattice:
+    every particle inside the slide, rows parallel to the incline at dx, the lowest row dx/2
+    above it, the particles dx apart along each row."""
+    from conftest import ROOT
+    from isph_mpi import geometry
+    from isph_mpi.case import load_case
+
+    c = load_case(ROOT / "runs" / "zhou_teng_2010_case_a.toml")
+    sl, dx = c.slides[0], c.spacing_m
+    pts, _ = geometry.slide_particles(sl, dx, 3)
+    assert len(pts) > 100 and geometry._inside_polygon(pts, sl.polygon_m).all()
+    t = np.asarray(sl.direction) / np.linalg.norm(sl.direction)
+    assert math.degrees(math.atan2(-t[1], t[0])) == pytest.approx(10.0, abs=1e-3)
+    n = np.array([-t[1], t[0]])
+    height = pts @ n - np.asarray(sl.polygon_m[0]) @ n  # above the incline line through the slide's base
+    rows = np.round(height / dx - 0.5)
+    assert np.allclose(height, (rows + 0.5) * dx, atol=5e-6) and rows.min() == 0  # vertices to 1e-5 m
+    steps = np.diff(np.sort(pts[rows == 0] @ t))
+    assert np.allclose(steps, dx, atol=1e-9)

@@ -1,0 +1,81 @@
+"""Comparing series: a run's CSV files, measured gauge records, errors and leading waves.
+
+Used by the scripts in ``postprocess/`` and by the validation tests; plain numpy, no MPI.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def read_series(path):
+    """A CSV series written by :class:`isph_mpi.monitors.Monitors`: (column names, array)."""
+    lines = [ln for ln in Path(path).read_text().splitlines() if ln and not ln.startswith("#")]
+    names = lines[0].split(",")
+    data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]], ndmin=2)
+    return names, data
+
+
+def on_times(t_model, y_model, t):
+    """The model series linearly interpolated onto the times ``t`` (NaN outside its range)."""
+    return np.interp(t, t_model, y_model, left=np.nan, right=np.nan)
+
+
+def rms(a):
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(np.sqrt(np.mean(a * a))) if len(a) else float("nan")
+
+
+def leading_waves(t, eta, fraction=0.3):
+    """The leading trough and the leading crest of a gauge record.
+
+    A wave is a run of samples of one sign beyond ``fraction`` of the record's largest |eta|; the
+    leading trough (crest) is the extreme of the first such negative (positive) run. Returns
+    ``{"trough": (t, eta) or None, "crest": (t, eta) or None}``.
+    """
+    t, eta = np.asarray(t, float), np.asarray(eta, float)
+    ok = np.isfinite(eta)
+    t, eta = t[ok], eta[ok]
+    out = {"trough": None, "crest": None}
+    if len(eta) == 0:
+        return out
+    level = fraction * np.max(np.abs(eta))
+    for name, sign in (("trough", -1.0), ("crest", 1.0)):
+        beyond = sign * eta > level
+        if not beyond.any():
+            continue
+        k0 = int(np.argmax(beyond))
+        k1 = k0
+        while k1 + 1 < len(eta) and sign * eta[k1 + 1] > 0:  # the run goes on until the sign changes
+            k1 += 1
+        k = k0 + int(np.argmax(sign * eta[k0:k1 + 1]))
+        out[name] = (float(t[k]), float(eta[k]))
+    return out
+
+
+def compare_gauge(t_data, eta_data, t_model, eta_model, t_range):
+    """Errors of a model gauge against a measured one over ``t_range`` (same units).
+
+    Returns a dict: RMS of (model - measured), its ratio to the largest measured |eta|, and for
+    the leading trough and crest the measured and modelled (time, eta), the amplitude error
+    relative to the measured amplitude and the time error.
+    """
+    sel = (t_data >= t_range[0] - 1e-9) & (t_data <= t_range[1] + 1e-9)
+    td, ed = t_data[sel], eta_data[sel]
+    em = on_times(t_model, eta_model, td)
+    peak = float(np.max(np.abs(ed)))
+    res = {"rms": rms(em - ed), "max_abs_measured": peak}
+    res["rms_over_max"] = res["rms"] / peak if peak > 0 else float("nan")
+    msel = (t_model >= t_range[0] - 1e-9) & (t_model <= t_range[1] + 1e-9)
+    wd = leading_waves(td, ed)
+    wm = leading_waves(t_model[msel], eta_model[msel])
+    for name in ("trough", "crest"):
+        d, m = wd[name], wm[name]
+        entry = {"measured": d, "model": m}
+        if d and m:
+            entry["amplitude_error"] = (m[1] - d[1]) / abs(d[1])
+            entry["time_error_s"] = m[0] - d[0]
+        res["leading_" + name] = entry
+    return res

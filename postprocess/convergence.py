@@ -1,0 +1,64 @@
+"""Convergence table: the same case run at several spacings, gauge series compared pairwise.
+
+    python postprocess/convergence.py RUN_COARSE RUN_MEDIUM RUN_FINE [--t-end 3.0] [--json FILE]
+
+Each RUN is an output folder (gauges.csv, summary.json). For each pair of successive spacings
+the script prints, per gauge, the RMS difference of the elevation series (the finer series
+interpolated onto the coarser one's sample times, over 0 <= t <= t_end) and the leading crest of
+each run; the issue's acceptance is an RMS difference below 5 mm between the two finest runs at
+every gauge. Writes the table as JSON (default: convergence.json next to the finest run).
+"""
+import argparse
+import json
+from pathlib import Path
+
+import common  # noqa: F401  (puts the checkout on sys.path)
+from isph_mpi.analysis import leading_waves, on_times, read_series, rms
+
+
+def table(runs, t_end):
+    rows = []
+    series = []
+    for run in runs:
+        names, g = read_series(Path(run) / "gauges.csv")
+        summary = json.loads((Path(run) / "summary.json").read_text())
+        series.append((names, g, summary))
+    for (n0, g0, s0), (n1, g1, s1) in zip(series, series[1:]):
+        row = {"coarse": {"dx_m": s0["spacing_m"], "particles": s0["n_particles"]},
+               "fine": {"dx_m": s1["spacing_m"], "particles": s1["n_particles"]}, "gauges": {}}
+        sel = g0[:, 0] <= t_end + 1e-9
+        for col, name in enumerate(n0[1:], start=1):
+            fine = on_times(g1[:, 0], g1[:, n1.index(name)], g0[sel, 0])
+            row["gauges"][name.removesuffix("_eta_m")] = {
+                "rms_difference_m": rms(fine - g0[sel, col]),
+                "crest_coarse": leading_waves(g0[sel, 0], g0[sel, col])["crest"],
+                "crest_fine": leading_waves(g0[sel, 0], fine)["crest"],
+            }
+        rows.append(row)
+    return {"t_end_s": t_end, "runs": [str(r) for r in runs],
+            "wall_seconds": [s["wall_seconds"] for _, _, s in series],
+            "t_reached_s": [s["t_end"] for _, _, s in series], "pairs": rows}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+", help="output folders, coarsest first")
+    p.add_argument("--t-end", type=float, default=3.0)
+    p.add_argument("--json")
+    args = p.parse_args()
+    res = table(args.runs, args.t_end)
+    print(f"gauge RMS differences between successive spacings, 0 <= t <= {args.t_end:g} s")
+    for row in res["pairs"]:
+        dx0, dx1 = row["coarse"]["dx_m"], row["fine"]["dx_m"]
+        cells = ", ".join(f"{g} {1000 * v['rms_difference_m']:.1f} mm" for g, v in row["gauges"].items())
+        print(f"  dx {100 * dx0:g} cm ({row['coarse']['particles']}) vs {100 * dx1:g} cm "
+              f"({row['fine']['particles']}): {cells}")
+    for run, w, t in zip(res["runs"], res["wall_seconds"], res["t_reached_s"]):
+        print(f"  {run}: t = {t:g} s in {w:.0f} s wall time")
+    path = Path(args.json) if args.json else Path(args.runs[-1]) / "convergence.json"
+    path.write_text(json.dumps(res, indent=1) + "\n")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
