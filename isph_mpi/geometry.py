@@ -260,10 +260,11 @@ def slide_particles(slide, dx, n_layers):
     ``slide.fill == "layers"``: ``n_layers`` rows inside each face (corners filled), or the whole
     cross-section where it is thinner than that; right for a polygon of a few long faces (the
     Heinrich wedge). ``"lattice"``: a square lattice aligned with the slide's direction of motion,
-    its first row dx/2 above the face that lies on the incline, kept inside the polygon within
-    ``n_layers`` dx of the outline; right for a sampled curve (many short faces, where face
-    layers come out ragged) and for a thin body lying on an incline, whose rows then continue
-    the incline's own wall rows."""
+    its rows dx/2 + k dx above the face that lies on the incline (continuing the incline's own
+    wall rows), kept inside the polygon within ``n_layers`` dx of the outline; for a sampled
+    curve (many short faces, where face layers come out ragged) and a thin body on an incline.
+    Tried and withdrawn: an extra layer dx/2 inside a curved face on top of the lattice (the
+    Zhou & Teng flow broke up by t = 0.2 s instead of 0.45 s)."""
     outline = slide_outline(slide)
     if getattr(slide, "fill", "layers") == "lattice":
         poly = np.asarray(slide.polygon_m, dtype=float)
@@ -282,9 +283,13 @@ def slide_particles(slide, dx, n_layers):
         return pts, outline
     p = wall_particles(outline, dx, n_layers)
     p = p[_inside_polygon(p, slide.polygon_m)]
-    # the closing segment repeats the first: drop duplicates
+    return _drop_close(p, 0.5 * dx), outline  # the closing segment repeats the first
+
+
+def _drop_close(p, distance):
+    """The points of ``p`` in order, leaving out any closer than ``distance`` to one kept before."""
     keep = []
     for i, pt in enumerate(p):
-        if not keep or np.min(np.hypot(*(p[keep] - pt).T)) > 0.5 * dx:
+        if not keep or np.min(np.hypot(*(p[keep] - pt).T)) > distance:
             keep.append(i)
-    return p[keep], outline
+    return p[keep]
