@@ -230,6 +230,22 @@ def push_out_of_polygon(x, v, poly, v_body, margin):
     return x, v, inside
 
 
+def push_out_of_walls(x, v, walls, margin):
+    """Fluid points behind a (fixed) wall line: each is put back at ``margin`` in front of its
+    nearest wall point and loses its velocity component into the wall. Returns x, v and the mask
+    of points moved. The same guard as :func:`push_out_of_polygon`, for water that a wave drives
+    through the kernel-thin wall layer where a beach meets a vertical wall or behind a slide."""
+    behind = signed_wall_distance(x, walls) < 0.0
+    if not behind.any():
+        return x, v, behind
+    n, dist = wall_normals(x[behind], walls)  # from each point to its nearest wall point
+    x, v = x.copy(), v.copy()
+    x[behind] += (dist + margin)[:, None] * n
+    un = np.einsum("pk,pk->p", v[behind], n)
+    v[behind] -= np.minimum(un, 0.0)[:, None] * n
+    return x, v, behind
+
+
 def slide_outline(slide):
     """The slide's closed outline as a wall polyline with the fluid outside."""
     from .case import Wall

@@ -52,10 +52,10 @@ def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
     assert 0.8 < m.peak_speed < 2.0
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: one or two fluid particles get trapped inside the "
-                   "wedge's acute lower tip, where it slides along the slope (about 1 cm deep at dx = 2 cm)")
 def test_no_fluid_inside_wedge_or_walls(wedge_run):
-    """No fluid particle inside the (moving) wedge, none more than dx/4 past a wall line."""
+    """No fluid particle inside the (moving) wedge, none more than dx/4 past a wall line, at the
+    end of any step (without the push-out guard of geometry.push_out_of_polygon / _of_walls one
+    or two got trapped in the wedge's acute lower tip and one crossed the slope behind it)."""
     _, _, inside = wedge_run
     assert inside.max() == 0, f"{inside.max()} fluid particles inside the wedge or a wall"
 

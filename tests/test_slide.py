@@ -191,3 +191,18 @@ def test_lattice_fill_follows_the_incline():
     assert np.allclose(height, (rows + 0.5) * dx, atol=5e-6) and rows.min() == 0  # vertices to 1e-5 m
     steps = np.diff(np.sort(pts[rows == 0] @ t))
     assert np.allclose(steps, dx, atol=1e-9)
+
+
+def test_push_out_of_walls():
+    """A point behind a wall line goes to margin in front of it, its velocity into the wall
+    removed; points in front are untouched."""
+    from isph_mpi.case import Wall
+    from isph_mpi.geometry import push_out_of_walls
+
+    floor = [Wall("floor", ((0.0, 0.0), (2.0, 0.0)), "left")]  # fluid above (left of +x)
+    x = np.array([[1.0, -0.01], [1.0, 0.02]])
+    v = np.array([[0.3, -1.0], [0.0, -1.0]])
+    xn, vn, moved = push_out_of_walls(x, v, floor, 0.005)
+    assert moved.tolist() == [True, False]
+    assert np.allclose(xn[0], [1.0, 0.005]) and np.allclose(vn[0], [0.3, 0.0])
+    assert np.array_equal(xn[1], x[1]) and np.array_equal(vn[1], v[1])
