@@ -155,7 +155,10 @@ def water_particles(water_boxes, walls, dx, exclude=None):
         nx = int(math.floor((x1 - x0) / dx + 1e-9))
         ny = int(math.floor((y1 - y0) / dx + 1e-9))
         xs = x0 + (np.arange(nx) + 0.5) * dx
-        ys = y0 + (np.arange(ny) + 0.5) * dx
+        # rows hang from the water's top, the top row dx/2 below it, so that the still surface is
+        # where the box says whatever the depth (a depth that is no multiple of dx, 0.35 m at
+        # 4 mm, put it dx/2 low: half the height of the Zhou & Teng waves)
+        ys = y1 - (np.arange(ny)[::-1] + 0.5) * dx
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         p = np.stack([gx.ravel(), gy.ravel()], axis=1)
         d = signed_wall_distance(p, walls)

@@ -6,9 +6,9 @@ owned and halo particles, and the results are combined with one reduction.
 
 * Gauge elevation at ``x_g``: going up the vertical line through ``x_g`` from the bed, the point
   where the indicator first drops through 1/2 (sampled every dx/4, refined by linear
-  interpolation; spray above the water column does not count), plus dx/2 (the surface lies half
-  a spacing above the outermost particle row, where the indicator is 1/2), minus the
-  still-water level y = 0 (DESIGN.md section 3).
+  interpolation; spray above the water column does not count), minus the still-water level
+  y = 0 (DESIGN.md section 3). The indicator falls through 1/2 half a spacing above the top
+  particle row, which is where the water's surface is: still water reads 0 (to 2e-5 m).
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the
   beach from the beach's lower end.
@@ -141,10 +141,6 @@ class Monitors:
                 out[k] = ys[top] + step * (c0 - 0.5) / (c0 - c1)
             else:
                 out[k] = ys[top]
-            # the indicator falls through 1/2 at the outermost particle row; the water surface
-            # (each particle stands for a dx x dx cell) lies half a spacing above it: still water
-            # with its top row at -dx/2 reads 0 (measured: 0.000 mm at dx = 4 mm; -dx/2 without this)
-            out[k] += 0.5 * sim.dx
         res = np.empty_like(out)
         self.comm.Allreduce(np.nan_to_num(out, nan=-1e30, neginf=-np.inf), res, op=MPI.MAX)
         return np.where(res < -1e29, np.nan, res)

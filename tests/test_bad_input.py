@@ -39,6 +39,25 @@ BAD = [
     ("wall_point_not_pair", _edit("[0.0, 0.45], [0.0, 0.0]", "[0.0, 0.45], [0.0]"), "walls[0].points_m"),
 ]
 
+SLIDE_BASE = (ROOT / "runs" / "heinrich1992.toml").read_text()
+
+
+def _slide_edit(old, new):
+    assert old in SLIDE_BASE, old
+    return SLIDE_BASE.replace(old, new, 1)
+
+
+# the same on the Heinrich case: slide, gauges, motion table, checkpoints
+BAD += [
+    ("gauge_outside_flume", _slide_edit("g5 = 5.0 }", "g5 = 9.0 }"), "gauges.x_m.g5"),
+    ("spacing_too_coarse_for_slide", _slide_edit("spacing_m = 0.02", "spacing_m = 0.12"), "particles.spacing_m"),
+    ("missing_motion_table", _slide_edit('motion = "free"', 'motion = "table"\ntable_file = "no_such_motion.dat"'),
+     "table_file"),
+    ("slide_outside_domain", _slide_edit("polygon_m = [[1.01, -0.01]", "polygon_m = [[1.01, 5.0]"), "polygon_m"),
+    ("bad_slide_fill", _slide_edit("stop_distance_m = 0.693", 'stop_distance_m = 0.693\nfill = "random"'), "fill"),
+    ("checkpoint_keep_zero", _slide_edit("[gauges]", "[checkpoint]\nkeep = 0\n\n[gauges]"), "checkpoint.keep"),
+]
+
 
 def _run(args, cwd):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
