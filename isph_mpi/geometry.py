@@ -233,12 +233,15 @@ def push_out_of_polygon(x, v, poly, v_body, margin):
     return x, v, inside
 
 
-def push_out_of_walls(x, v, walls, margin):
-    """Fluid points behind a (fixed) wall line: each is put back at ``margin`` in front of its
-    nearest wall point and loses its velocity component into the wall. Returns x, v and the mask
-    of points moved. The same guard as :func:`push_out_of_polygon`, for water that a wave drives
-    through the kernel-thin wall layer where a beach meets a vertical wall or behind a slide."""
-    behind = signed_wall_distance(x, walls) < 0.0
+def push_out_of_walls(x, v, walls, margin, depth):
+    """Fluid points more than ``depth`` behind a (fixed) wall line: each is put back at
+    ``margin`` in front of its nearest wall point and loses its velocity component into the wall.
+    Returns x, v and the mask of points moved. The same guard as :func:`push_out_of_polygon`, for
+    water that a wave drives through the kernel-thin wall layer where a beach meets a vertical
+    wall or behind a slide. Water filling in behind the Zhou & Teng slide comes close to the
+    incline's line: pushing everything behind the line (depth 0) out to dx/2 jolted it and the
+    wake broke up (t = 0.4 s); depth dx/4 and margin dx/4 leave it alone."""
+    behind = signed_wall_distance(x, walls) < -depth
     if not behind.any():
         return x, v, behind
     n, dist = wall_normals(x[behind], walls)  # from each point to its nearest wall point

@@ -439,7 +439,8 @@ class Simulation:
         near_wall = fluid & (rho_wall_n > 0)  # a boundary particle within 2h at r^n
         if near_wall.any():
             # no water behind a wall line (see geometry.push_out_of_walls): counted in summary.json
-            xn, vn, moved = geometry.push_out_of_walls(x_new[near_wall], v_new[near_wall], c.walls, 0.5 * self.dx)
+            xn, vn, moved = geometry.push_out_of_walls(x_new[near_wall], v_new[near_wall], c.walls,
+                                                       0.25 * self.dx, 0.25 * self.dx)
             x_new[near_wall], v_new[near_wall] = xn, vn
             self.pushed_out += int(moved.sum())
         for k, motion in enumerate(self.slides):

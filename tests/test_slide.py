@@ -200,9 +200,9 @@ def test_push_out_of_walls():
     from isph_mpi.geometry import push_out_of_walls
 
     floor = [Wall("floor", ((0.0, 0.0), (2.0, 0.0)), "left")]  # fluid above (left of +x)
-    x = np.array([[1.0, -0.01], [1.0, 0.02]])
-    v = np.array([[0.3, -1.0], [0.0, -1.0]])
-    xn, vn, moved = push_out_of_walls(x, v, floor, 0.005)
-    assert moved.tolist() == [True, False]
+    x = np.array([[1.0, -0.01], [1.0, 0.02], [1.5, -0.002]])
+    v = np.array([[0.3, -1.0], [0.0, -1.0], [0.0, -1.0]])
+    xn, vn, moved = push_out_of_walls(x, v, floor, 0.005, 0.004)
+    assert moved.tolist() == [True, False, False]  # the third is behind by less than the depth
     assert np.allclose(xn[0], [1.0, 0.005]) and np.allclose(vn[0], [0.3, 0.0])
-    assert np.array_equal(xn[1], x[1]) and np.array_equal(vn[1], v[1])
+    assert np.array_equal(xn[1:], x[1:]) and np.array_equal(vn[1:], v[1:])

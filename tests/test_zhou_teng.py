@@ -1,0 +1,61 @@
+"""Zhou & Teng (2010) Case A (NTHMP BP11), prescribed measured motion, at dx = 6 mm on the
+ranks of the session: the leading trough over the slide (gauge g1) forms as measured.
+
+Over 0 <= t <= 0.35 s (the slide accelerating from rest, up to the measured trough at
+0.30-0.35 s): RMS of (model - measured) at g1 at most 20 % of the measured largest |eta| (the
+issue's measure; 18 % measured), and g2, not reached yet by the waves, within 1 mm of still
+water. Known defect (strict xfail): the modelled trough is 35 % too deep (-5.3 mm against
+-3.9 mm). The full 2 s comparison is postprocess/bp11_compare.py on a run of
+runs/zhou_teng_2010_case_a.toml, which breaks up behind the slide's thin tail after about
+0.25-0.5 s at dx = 4 mm (README: known limitations)."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from conftest import DATA
+from helpers import case, run_to
+from isph_mpi.analysis import on_times, rms
+from isph_mpi.monitors import Monitors
+from isph_mpi.solver import Simulation
+
+W = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A" / "W080518_05B.dat"
+T_END = 0.35
+
+
+@pytest.fixture(scope="module")
+def early():
+    sim = Simulation(case("zhou_teng_2010_case_a", spacing_m=0.006, end_s=T_END), MPI.COMM_WORLD)
+    sim.initialise()
+    monitors = Monitors(sim, None)
+    rows = [[0.0, *monitors.sample(force=True)["gauges"]]]
+
+    def watch(s):
+        vals = monitors.sample()
+        if vals:
+            rows.append([s.t, *vals["gauges"]])
+
+    run_to(sim, T_END, on_step=watch)
+    return np.array(rows), np.loadtxt(W)
+
+
+def _g1(early):
+    g, w = early
+    sel = (w[:, 0] >= 0) & (w[:, 0] <= T_END + 1e-9)
+    return g, w[sel, 0], w[sel, 1] / 1000.0
+
+
+def test_g1_follows_the_measured_drop_over_the_slide(early):
+    g, td, g1 = _g1(early)
+    err = rms(on_times(g[:, 0], g[:, 1], td) - g1) / np.max(np.abs(g1))
+    k = np.argmin(g[:, 1])
+    print(f"g1 to {T_END} s: RMS {100 * err:.0f} % of max |eta|; deepest {1000 * g[k, 1]:.2f} mm at "
+          f"{g[k, 0]:.3f} s (measured {1000 * g1.min():.2f} mm)")
+    assert err <= 0.20
+    assert np.all(np.abs(g[:, 2]) < 1e-3)
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the trough over the slide comes out 35 % too deep at "
+                   "dx = 6 mm (-5.3 mm against -3.9 mm)")
+def test_leading_trough_depth(early):
+    g, td, g1 = _g1(early)
+    assert g[:, 1].min() == pytest.approx(g1.min(), rel=0.2)
