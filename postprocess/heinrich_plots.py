@@ -54,7 +54,8 @@ def main():
             continue
         fl = d["kind"] == 0
         edges = np.arange(0.0, 7.0, 0.05)
-        top = [x[fl & (x[:, 0] >= a) & (x[:, 0] < a + 0.05), 1].max(initial=np.nan) for a in edges]
+        cols = [x[fl & (x[:, 0] >= a) & (x[:, 0] < a + 0.05), 1] for a in edges]
+        top = [c.max() if len(c) else np.nan for c in cols]  # (max with initial=nan is always nan)
         ax.plot(edges + 0.025, top, label=f"t = {t:.1f} s")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("surface (m), top particle per 5 cm")
