@@ -16,13 +16,30 @@ import common  # noqa: F401  (puts the checkout on sys.path)
 from isph_mpi.analysis import leading_waves, on_times, read_series, rms
 
 
+def _summary(run, g):
+    """summary.json, or for a run stopped without one (killed) what its case file and last
+    checkpoint say."""
+    if (run / "summary.json").is_file():
+        return json.loads((run / "summary.json").read_text())
+    import tomllib
+
+    from isph_mpi.io.checkpoint import find_checkpoint, read_marker
+
+    case = tomllib.loads((run / "case.toml").read_text())
+    info = read_marker(find_checkpoint(run))["simulation"]
+    prov = json.loads((run / "provenance.json").read_text())
+    dx = float(prov["command"][prov["command"].index("--spacing") + 1]) if "--spacing" in prov["command"] \
+        else case["particles"]["spacing_m"]
+    return {"spacing_m": dx, "n_particles": info["n_fluid"] + info["n_boundary"], "wall_seconds": float("nan"),
+            "t_end": float(g[-1, 0])}
+
+
 def table(runs, t_end):
     rows = []
     series = []
     for run in runs:
         names, g = read_series(Path(run) / "gauges.csv")
-        summary = json.loads((Path(run) / "summary.json").read_text())
-        series.append((names, g, summary))
+        series.append((names, g, _summary(Path(run), g)))
     for (n0, g0, s0), (n1, g1, s1) in zip(series, series[1:]):
         row = {"coarse": {"dx_m": s0["spacing_m"], "particles": s0["n_particles"]},
                "fine": {"dx_m": s1["spacing_m"], "particles": s1["n_particles"]}, "gauges": {}}
@@ -54,7 +71,7 @@ def main():
         print(f"  dx {100 * dx0:g} cm ({row['coarse']['particles']}) vs {100 * dx1:g} cm "
               f"({row['fine']['particles']}): {cells}")
     for run, w, t in zip(res["runs"], res["wall_seconds"], res["t_reached_s"]):
-        print(f"  {run}: t = {t:g} s in {w:.0f} s wall time")
+        print(f"  {run}: t = {t:g} s in {w:.0f} s wall time" if w == w else f"  {run}: stopped at t = {t:g} s")
     path = Path(args.json) if args.json else Path(args.runs[-1]) / "convergence.json"
     path.write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {path}")
