@@ -41,3 +41,23 @@ def run_to(sim, t_end, on_step=None):
         if on_step:
             on_step(sim)
     return sim
+
+
+def gauge_series(c, comm, t_end):
+    """Run case ``c`` on ``comm`` from the start to ``t_end``; returns the gauge samples (rows of
+    time and one elevation per gauge, every gauges.interval_s) and the simulation."""
+    from isph_mpi.monitors import Monitors
+    from isph_mpi.solver import Simulation
+
+    sim = Simulation(c, comm)
+    sim.initialise()
+    monitors = Monitors(sim, None)
+    rows = [[sim.t, *monitors.sample(force=True)["gauges"]]]
+
+    def watch(s):
+        vals = monitors.sample()
+        if vals:
+            rows.append([s.t, *vals["gauges"]])
+
+    run_to(sim, t_end, on_step=watch)
+    return np.array(rows), sim

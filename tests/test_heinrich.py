@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from helpers import case, run_to
+from helpers import case, gauge_series, run_to
 from isph_mpi import geometry
 from isph_mpi.monitors import Monitors
 from isph_mpi.solver import FLUID, Simulation
@@ -90,18 +90,7 @@ def test_gauges_on_one_and_two_ranks_agree():
     def run(comm):
         c = case("heinrich1992", spacing_m=0.04)
         c.petsc_options = tight
-        sim = Simulation(c, comm)
-        sim.initialise()
-        monitors = Monitors(sim, None)
-        rows = [[0.0, *monitors.sample(force=True)["gauges"]]]
-
-        def watch(s):
-            vals = monitors.sample()
-            if vals:
-                rows.append([s.t, *vals["gauges"]])
-
-        run_to(sim, 0.2, on_step=watch)
-        return np.array(rows), sim
+        return gauge_series(c, comm, 0.2)
 
     ref, _ = run(MPI.COMM_SELF)
     par, sim = run(world)

@@ -15,10 +15,8 @@ import pytest
 from mpi4py import MPI
 
 from conftest import DATA
-from helpers import case, run_to
+from helpers import case, gauge_series
 from isph_mpi.analysis import on_times, rms
-from isph_mpi.monitors import Monitors
-from isph_mpi.solver import Simulation
 
 W = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A" / "W080518_05B.dat"
 T_END = 0.35
@@ -26,18 +24,8 @@ T_END = 0.35
 
 @pytest.fixture(scope="module")
 def early():
-    sim = Simulation(case("zhou_teng_2010_case_a", spacing_m=0.006, end_s=T_END), MPI.COMM_WORLD)
-    sim.initialise()
-    monitors = Monitors(sim, None)
-    rows = [[0.0, *monitors.sample(force=True)["gauges"]]]
-
-    def watch(s):
-        vals = monitors.sample()
-        if vals:
-            rows.append([s.t, *vals["gauges"]])
-
-    run_to(sim, T_END, on_step=watch)
-    return np.array(rows), np.loadtxt(W)
+    rows, _ = gauge_series(case("zhou_teng_2010_case_a", spacing_m=0.006, end_s=T_END), MPI.COMM_WORLD, T_END)
+    return rows, np.loadtxt(W)
 
 
 def _g1(early):
