@@ -132,7 +132,7 @@ def _check(argv, rank):
     case = _load(args.case, rank, spacing=args.spacing)
     from .solver import FLUID, generate_particles
 
-    x, kind, _, _, _ = generate_particles(case)
+    x, kind, _, _ = generate_particles(case)
     n_f = int((kind == FLUID).sum())
     if rank == 0:
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
@@ -166,7 +166,7 @@ def _run(argv, comm, rank):
     import petsc4py
 
     petsc4py.init([sys.argv[0]] + petsc_args, comm=comm)
-    log = _setup_logging(rank, args.quiet, out / "run.log")
+    _setup_logging(rank, args.quiet, out / "run.log")
     from .run import run_case
     from .solver import RunFailure
 
@@ -180,8 +180,6 @@ def _run(argv, comm, rank):
 
 def _restart_point(args, case, out, rank):
     """The checkpoint folder and output folder of ``--restart`` (exit 2 if there is none)."""
-    import hashlib
-
     from .io.checkpoint import CheckpointError, find_checkpoint, read_marker
 
     try:
@@ -193,7 +191,7 @@ def _restart_point(args, case, out, rank):
         _fail(rank, EXIT_BAD_INPUT, f"--out: a restart continues in the folder of its checkpoint ({run_dir}); "
                                     f"drop --out or copy that folder first")
     info = read_marker(ckpt)
-    if info["run"]["case_sha256"] != hashlib.sha256(case.text.encode()).hexdigest() and not args.force:
+    if info["run"]["case_sha256"] != case.sha256 and not args.force:
         _fail(rank, EXIT_BAD_INPUT, f"case file {args.case} differs from the one {ckpt} was written with; "
                                     f"give the run's own {run_dir / 'case.toml'} or pass --force")
     if info["t"] >= case.end_s - 1e-12:

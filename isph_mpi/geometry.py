@@ -210,27 +210,19 @@ def _inside_polygon(points, poly):
 
 def push_out_of_polygon(x, v, poly, v_body, margin):
     """Fluid points that ended a step inside a rigid body's polygon ``poly``: each is put back at
-    ``margin`` outside the nearest face and loses the velocity component (relative to the body's
-    ``v_body``) into that face. Returns the new x, v and the mask of points moved.
+    ``margin`` outside the nearest point of its outline and loses the velocity component
+    (relative to the body's ``v_body``) into it. Returns the new x, v and the mask of points moved.
 
     A guard, not the physics: the PPE's Neumann condition keeps water out of a body, but a
     particle squeezed into an acute corner that slides along a wall (the Heinrich wedge's lower
     tip) can be overtaken by the body within one step."""
-    poly = np.asarray(poly, dtype=float)
+    from .case import Wall
+
+    poly = [tuple(map(float, pt)) for pt in poly]
     inside = _inside_polygon(x, poly)
     if not inside.any():
         return x, v, inside
-    b = np.roll(poly, -1, axis=0)
-    area = 0.5 * np.sum(poly[:, 0] * b[:, 1] - b[:, 0] * poly[:, 1])
-    t = (b - poly) / np.hypot(*(b - poly).T)[:, None]
-    n_out = np.column_stack([t[:, 1], -t[:, 0]]) if area > 0 else np.column_stack([-t[:, 1], t[:, 0]])
-    c, _, e = nearest_on_outline(x[inside], poly)
-    x, v = x.copy(), v.copy()
-    x[inside] = c + margin * n_out[e]
-    u_rel = v[inside] - np.asarray(v_body)
-    un = np.einsum("pk,pk->p", u_rel, n_out[e])
-    v[inside] -= np.minimum(un, 0.0)[:, None] * n_out[e]
-    return x, v, inside
+    return _push_back(x, v, inside, [Wall("outline", tuple(poly + poly[:1]))], v_body, margin)
 
 
 def push_out_of_walls(x, v, walls, margin, depth):
@@ -244,12 +236,19 @@ def push_out_of_walls(x, v, walls, margin, depth):
     behind = signed_wall_distance(x, walls) < -depth
     if not behind.any():
         return x, v, behind
-    n, dist = wall_normals(x[behind], walls)  # from each point to its nearest wall point
+    return _push_back(x, v, behind, walls, (0.0, 0.0), margin)
+
+
+def _push_back(x, v, moved, lines, v_line, margin):
+    """Move the points ``moved`` (on the wrong side of the polylines ``lines``) to ``margin``
+    beyond their nearest point on them and take away their velocity into them, relative to the
+    lines' own velocity ``v_line``."""
+    n, dist = wall_normals(x[moved], lines)  # from each point towards its nearest line point
     x, v = x.copy(), v.copy()
-    x[behind] += (dist + margin)[:, None] * n
-    un = np.einsum("pk,pk->p", v[behind], n)
-    v[behind] -= np.minimum(un, 0.0)[:, None] * n
-    return x, v, behind
+    x[moved] += (dist + margin)[:, None] * n
+    un = np.einsum("pk,pk->p", v[moved] - np.asarray(v_line), n)
+    v[moved] -= np.minimum(un, 0.0)[:, None] * n
+    return x, v, moved
 
 
 def slide_outline(slide):
@@ -260,20 +259,6 @@ def slide_outline(slide):
     area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
     side = "right" if area > 0 else "left"  # counter-clockwise: the inside is on the left
     return Wall(slide.name, tuple(poly + poly[:2]), side)
-
-
-def nearest_on_outline(points, poly):
-    """For each point: the nearest point of the closed polygon's outline, its distance and the
-    index of that edge (edge e runs from vertex e to vertex e + 1)."""
-    a = np.asarray(poly, dtype=float)
-    d = np.roll(a, -1, axis=0) - a
-    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
-    s = np.clip(np.einsum("pek,ek->pe", points[:, None, :] - a[None], d) / length2[None], 0.0, 1.0)
-    c = a[None] + s[..., None] * d[None]  # (points, edges, 2)
-    dist = np.hypot(points[:, None, 0] - c[..., 0], points[:, None, 1] - c[..., 1])
-    e = np.argmin(dist, axis=1)
-    k = np.arange(len(points))
-    return c[k, e], dist[k, e], e
 
 
 def slide_particles(slide, dx, n_layers):
@@ -301,7 +286,7 @@ def slide_particles(slide, dx, n_layers):
         I, J = np.meshgrid(xi.min() + (i + 0.5) * dx, eta.min() + (j + 0.5) * dx, indexing="ij")
         pts = poly[0] + I.reshape(-1, 1) * t + J.reshape(-1, 1) * n
         pts = pts[_inside_polygon(pts, poly)]
-        pts = pts[nearest_on_outline(pts, poly)[1] <= n_layers * dx]
+        pts = pts[wall_normals(pts, [outline])[1] <= n_layers * dx]
         return pts, outline
     p = wall_particles(outline, dx, n_layers)
     p = p[_inside_polygon(p, slide.polygon_m)]

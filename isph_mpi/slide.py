@@ -70,6 +70,7 @@ class SlideMotion:
         self.n_hat = n
         self.g_normal = float(-(g @ n))  # g cos(theta) > 0
         self.mass = spec.density_kg_m3 * spec.area_m2  # kg per m of width
+        self.polygon = np.asarray(spec.polygon_m, dtype=float)  # at rest; at s: + s t_hat
         self.state = SlideState()
         self.faces = None  # face sample points at rest, built on first use (body_pressure_force)
         if spec.motion == "table":

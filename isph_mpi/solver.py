@@ -35,7 +35,7 @@ from .slide import body_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
-STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "wd", "body")
+STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "body")
 
 
 class RunFailure(RuntimeError):
@@ -60,7 +60,6 @@ class Owned:
     gid: np.ndarray
     fs: np.ndarray
     nw: np.ndarray  # unit normal of boundary particles, into the fluid (zero for fluid)
-    wd: np.ndarray  # distance of a boundary particle from its wall line (m; zero for fluid)
     body: np.ndarray  # slide index of slide particles, -1 otherwise
 
     @property
@@ -95,8 +94,8 @@ class Timers:
 def generate_particles(case):
     """All particles of the case as global arrays (start-up only).
 
-    Returns positions, kinds, boundary normals, boundary distances to their wall line and the
-    slide index of each particle (-1 if not part of a slide). Order: fluid, walls, slides.
+    Returns positions, kinds, boundary normals and the slide index of each particle (-1 if not
+    part of a slide). Order: fluid, walls, slides.
     """
     dx = case.spacing_m
     n_layers = case.wall_layers or int(math.ceil(2.0 * case.h_factor))
@@ -111,7 +110,7 @@ def generate_particles(case):
         out = np.zeros(len(p), dtype=bool)
         for sl, outline in zip(case.slides, outlines):
             out |= geometry._inside_polygon(p, sl.polygon_m)
-            out |= np.abs(geometry.signed_wall_distance(p, [outline])) < 0.5 * dx - 1e-6 * dx
+            out |= geometry.wall_normals(p, [outline])[1] < 0.5 * dx - 1e-6 * dx  # near the outline
         return out
 
     fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None)
@@ -123,14 +122,13 @@ def generate_particles(case):
     body = np.concatenate([np.full(len(fluid) + len(walls), -1, np.int64)]
                           + [np.full(len(p), k, np.int64) for k, p in enumerate(slide_pts)])
     normal = np.zeros_like(x)
-    wall_dist = np.zeros(len(x))
     a = len(fluid)
-    normal[a:a + len(walls)], wall_dist[a:a + len(walls)] = geometry.wall_normals(walls, case.walls)
+    normal[a:a + len(walls)] = geometry.wall_normals(walls, case.walls)[0]
     a += len(walls)
     for pts, outline in zip(slide_pts, outlines):
-        normal[a:a + len(pts)], wall_dist[a:a + len(pts)] = geometry.wall_normals(pts, [outline])
+        normal[a:a + len(pts)] = geometry.wall_normals(pts, [outline])[0]
         a += len(pts)
-    return x, kind, normal, wall_dist, body
+    return x, kind, normal, body
 
 
 class Simulation:
@@ -178,7 +176,7 @@ class Simulation:
     def initialise(self):
         """Generate the particles; each rank keeps its own slab."""
         with self.timers("startup"):
-            x, kind, normal, wall_dist, body = generate_particles(self.case)
+            x, kind, normal, body = generate_particles(self.case)
             n = len(x)
             self.n_fluid = int(np.sum(kind == FLUID))
             self.n_boundary = n - self.n_fluid
@@ -202,7 +200,7 @@ class Simulation:
             self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
                                m=np.full(n_l, mass), p=p0[mine].copy(), rho=np.full(n_l, self.rho0),
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
-                               nw=normal[mine].copy(), wd=wall_dist[mine].copy(), body=body[mine].copy())
+                               nw=normal[mine].copy(), body=body[mine].copy())
             del x, kind, gid
 
     def _global_cuts(self, x, kind):
@@ -322,7 +320,7 @@ class Simulation:
         # 2. halo at r^n
         with T("communication"):
             halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
-            hx, hv, hm, hrho, hkind, hacc, hnw, hwd = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw, o.wd])
+            hx, hv, hm, hrho, hkind, hacc, hnw = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
         x_all = np.concatenate([o.x, hx])
         v_all = np.concatenate([o.v, hv])
         m_all = np.concatenate([o.m, hm])
@@ -331,7 +329,6 @@ class Simulation:
         # g - a of every boundary particle (the Neumann pairs); unused for fluid entries
         g_minus_a = self.g - np.concatenate([o.acc, hacc])
         nw_all = np.concatenate([o.nw, hnw])
-        wd_all = np.concatenate([o.wd, hwd])
         n_all = len(x_all)
         with T("neighbours"):
             ptr, idx = build_neighbour_lists(x_all, n, n_all, self.radius)
@@ -446,7 +443,7 @@ class Simulation:
         for k, motion in enumerate(self.slides):
             # no water inside a slide (see geometry.push_out_of_polygon): counted in summary.json
             st = motion.state
-            poly = np.asarray(motion.spec.polygon_m) + st.s * motion.t_hat
+            poly = motion.polygon + st.s * motion.t_hat
             lo, hi = poly.min(axis=0), poly.max(axis=0)
             near = fluid & np.all((x_new >= lo) & (x_new <= hi), axis=1)
             if near.any():
@@ -463,7 +460,7 @@ class Simulation:
                 v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
                 self.speed_limited += int(fast.sum())
         acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
-        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.wd, o.body])
+        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.body])
         self.t += dt
         self.step_count += 1
         self._check_health()
