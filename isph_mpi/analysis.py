@@ -28,6 +28,15 @@ def rms(a):
     return float(np.sqrt(np.mean(a * a))) if len(a) else float("nan")
 
 
+def first_crest_above(t, eta, threshold=0.005):
+    """Time and height of the first local maximum above ``threshold`` (m), or (None, None): the
+    Heinrich leading crest. :func:`leading_waves` is the scale-free measure for small waves."""
+    for k in range(1, len(eta) - 1):
+        if eta[k] > threshold and eta[k] >= eta[k - 1] and eta[k] >= eta[k + 1]:
+            return float(t[k]), float(eta[k])
+    return None, None
+
+
 def leading_waves(t, eta, fraction=0.3):
     """The leading trough and the leading crest of a gauge record.
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 
@@ -112,6 +112,13 @@ class Case:
     @property
     def h_m(self) -> float:
         return self.h_factor * self.spacing_m
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the case file's text (provenance; a restart checks it)."""
+        import hashlib
+
+        return hashlib.sha256(self.text.encode()).hexdigest()
 
     def with_overrides(self, spacing_m=None, end_s=None) -> "Case":
         """Command-line overrides, re-validated."""

@@ -1,8 +1,6 @@
 """Run a case: output folder, snapshot schedule, summary and provenance around :class:`Simulation`."""
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import os
 import platform
@@ -19,7 +17,7 @@ from . import __version__
 from .io.checkpoint import write_checkpoint
 from .io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
 from .monitors import Monitors
-from .solver import FLUID, RunFailure, Simulation
+from .solver import RunFailure, Simulation
 
 log = logging.getLogger("isph_mpi")
 
@@ -45,7 +43,7 @@ def provenance(case, comm, solver):
         "isph_mpi_version": __version__,
         "git_hash": git_hash(),
         "case_file": str(case.path) if case.path else None,
-        "case_sha256": hashlib.sha256(case.text.encode()).hexdigest(),
+        "case_sha256": case.sha256,
         "n_ranks": comm.Get_size(),
         "petsc_options": solver.options_used() if solver else {},
         "versions": {
@@ -159,10 +157,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     sim.solver.keep_setup_matrix = case.checkpoint_enabled
     resumed = None
     if restart:
-        info = sim.restore(restart)
-        resumed = info["run"]
-        if resumed["case_sha256"] != hashlib.sha256(case.text.encode()).hexdigest():
-            log.warning("restart: the case file differs from the one the checkpoint was written with")
+        resumed = sim.restore(restart)["run"]
     else:
         sim.initialise()
     step0 = sim.step_count
@@ -170,6 +165,8 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     n_fluid, n_total = sim.global_counts()
     prov = provenance(case, comm, sim.solver)
     if restart:
+        if resumed["case_sha256"] != prov["case_sha256"]:  # the command line refuses this without --force
+            log.warning("restart: the case file differs from the one the checkpoint was written with")
         prov["restarted_from"] = str(restart)
         prov["previous_segments"] = resumed["segments"]
     if rank == 0:

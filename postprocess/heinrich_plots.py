@@ -13,15 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from common import pyplot, snapshots
+from isph_mpi.analysis import first_crest_above as leading_crest
 from isph_mpi.analysis import read_series as read_csv
-
-
-def leading_crest(t, eta, threshold=0.005):
-    """Time and height of the first local maximum above ``threshold``."""
-    for k in range(1, len(eta) - 1):
-        if eta[k] > threshold and eta[k] >= eta[k - 1] and eta[k] >= eta[k + 1]:
-            return float(t[k]), float(eta[k])
-    return None, None
 
 
 def main():

@@ -3,7 +3,6 @@ run with exit status 3 and one message."""
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

@@ -6,6 +6,7 @@ from mpi4py import MPI
 
 from helpers import case, gauge_series, run_to
 from isph_mpi import geometry
+from isph_mpi.analysis import first_crest_above
 from isph_mpi.monitors import Monitors
 from isph_mpi.solver import FLUID, Simulation
 
@@ -67,14 +68,8 @@ def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
     crest slows between the gauges (dispersion), so this asserts 15 %."""
     sim = wedge_run[0]
     g = sim.gauge_series
-    arrivals = []
-    for k in range(3):
-        eta = g[:, k + 1]
-        for i in range(1, len(eta) - 1):
-            if eta[i] > 0.005 and eta[i] >= eta[i - 1] and eta[i] >= eta[i + 1]:
-                arrivals.append(g[i, 0])
-                break
-    assert len(arrivals) == 3, arrivals
+    arrivals = [first_crest_above(g[:, 0], g[:, k + 1], 0.005)[0] for k in range(3)]
+    assert None not in arrivals, arrivals
     speed = np.polyfit(arrivals, [3.0, 4.0, 5.0], 1)[0]
     print(f"crest arrivals {arrivals}, speed {speed:.3f} m/s = {speed / np.sqrt(9.81):.3f} sqrt(gh)")
     assert abs(speed / np.sqrt(9.81) - 1.0) < 0.15

@@ -1,6 +1,5 @@
 """PPE assembly against the formula, symmetry, and a manufactured solution through PETSc."""
 import numpy as np
-import pytest
 from mpi4py import MPI
 
 from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of

@@ -3,12 +3,11 @@ import math
 
 import numpy as np
 import pytest
-from mpi4py import MPI
 
 from helpers import ROOT
 from isph_mpi.case import parse_case
 from isph_mpi.slide import SlideMotion
-from isph_mpi.solver import FLUID, SLIDE, Simulation
+from isph_mpi.solver import SLIDE, Simulation
 
 G = 9.81
 

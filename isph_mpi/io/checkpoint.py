@@ -98,10 +98,13 @@ def read_marker(folder):
     return json.loads((Path(folder) / MARKER).read_text())
 
 
-def read_rank(folder, rank):
-    """Per-particle arrays, scalars and the preconditioner rows (or None) written by ``rank``."""
+def read_rank(folder, rank, solver_state=True):
+    """Per-particle arrays, scalars and the preconditioner rows (or None) written by ``rank``;
+    ``solver_state=False`` reads the particles only (the scalars are then {} and the rows None)."""
     with h5py.File(_rank_file(folder, rank), "r") as f:
         arrays = {k: np.asarray(v[()]) for k, v in f["particles"].items()}
+        if not solver_state:
+            return arrays, {}, None
         attrs = json.loads(f.attrs["scalars"])
         csr = None
         if "ppe_setup_matrix" in f:
@@ -111,6 +114,7 @@ def read_rank(folder, rank):
 
 
 def read_all_particles(folder, n_ranks):
-    """The particles of all ranks' files, concatenated in rank order."""
-    parts = [read_rank(folder, r)[0] for r in range(n_ranks)]
+    """The particles of all ranks' files, concatenated in rank order (a restart on another
+    number of ranks, which builds its preconditioner afresh)."""
+    parts = [read_rank(folder, r, solver_state=False)[0] for r in range(n_ranks)]
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

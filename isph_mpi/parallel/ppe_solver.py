@@ -20,7 +20,6 @@ carry the reuse state and a restart on the same ranks rebuilds exactly the same 
 """
 from __future__ import annotations
 
-import numpy as np
 
 from petsc4py import PETSc
 
