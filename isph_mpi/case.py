@@ -71,6 +71,7 @@ class Case:
     cfl: float
     force_factor: float
     viscous_factor: float
+    pressure_factor: float
     dt_max_s: float
     dt_min_s: float
     dt_initial_s: float
@@ -176,6 +177,7 @@ SCHEMA = {
         "cfl": (float, 0.2, lambda v: 0 < v <= 1, "a Courant number in (0, 1], e.g. 0.2"),
         "force_factor": (float, 0.25, lambda v: 0 < v <= 1, "a number in (0, 1], e.g. 0.25"),
         "viscous_factor": (float, 0.125, lambda v: 0 < v <= 1, "a number in (0, 1], e.g. 0.125"),
+        "pressure_factor": (float, 0.5, lambda v: 0 < v <= 2, "a number in (0, 2], e.g. 0.5"),
         "dt_max_s": (float, 0.005, _pos, "a positive time step cap in s"),
         "dt_min_s": (float, 1e-8, _pos, "a positive time step floor in s"),
         "dt_initial_s": (float, 0.0, _nonneg, "a positive first time step in s, or 0 for automatic"),
@@ -197,9 +199,9 @@ SCHEMA = {
                        lambda v: v in ("density_invariant", "divergence_free", "blend"),
                        "\"density_invariant\", \"divergence_free\" or \"blend\""),
         "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1, "a weight in [0, 1]"),
-        "pressure_gradient": (str, "corrected_difference",
-                              lambda v: v in ("corrected_difference", "symmetric"),
-                              "\"corrected_difference\" or \"symmetric\""),
+        "pressure_gradient": (str, "contact",
+                              lambda v: v in ("contact", "corrected_difference", "symmetric"),
+                              "\"contact\", \"corrected_difference\" or \"symmetric\""),
         "free_surface_threshold": (float, 1.5, lambda v: 0 < v < 2, "a value of div r in (0, 2), e.g. 1.5"),
         "surface_pressure": (str, "depth", lambda v: v in ("depth", "zero"), "\"depth\" or \"zero\""),
         "shifting_coefficient": (float, 2.0, _nonneg, "A >= 0 in D = A h |u| dt, e.g. 2"),
@@ -418,7 +420,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         name=sec["case"]["name"], title=sec["case"]["title"], path=path, text=text,
         end_s=t["end_s"], start_s=t["start_s"], output_interval_s=t["output_interval_s"],
         output_times_s=out_times, cfl=t["cfl"], force_factor=t["force_factor"],
-        viscous_factor=t["viscous_factor"], dt_max_s=t["dt_max_s"], dt_min_s=t["dt_min_s"],
+        viscous_factor=t["viscous_factor"], pressure_factor=t["pressure_factor"], dt_max_s=t["dt_max_s"], dt_min_s=t["dt_min_s"],
         dt_initial_s=t["dt_initial_s"],
         spacing_m=p["spacing_m"], h_factor=p["h_factor"], kernel=p["kernel"], wall_layers=p["wall_layers"],
         density_kg_m3=f["density_kg_m3"], kinematic_viscosity_m2_s=f["kinematic_viscosity_m2_s"],

@@ -29,7 +29,7 @@ from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_neighbour_lists
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
-from .physics.shifting import shifting_displacement
+from .physics.shifting import near_free_surface, shifting_displacement
 from .physics.viscosity import viscous_acceleration
 from .slide import body_pressure_force
 
@@ -406,8 +406,9 @@ class Simulation:
             (hp,) = halo.exchange([p])
         p_all = np.concatenate([p, hp])
         with T("corrector"):
+            contact_rows = near_free_surface(kind_all, fs_all, ptr, idx, n)
             gp = pressure_gradient(xs_all, m_all, rho_c, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, L, ptr, idx, n, h, kern,
-                                   rho0, GRADIENT_IDS[c.pressure_gradient])
+                                   rho0, GRADIENT_IDS[c.pressure_gradient], contact_rows, self.dx)
             v_new = v_star.copy()
             v_new[fluid] -= dt * gp[fluid] / rho0
             x_new = o.x.copy()
@@ -490,15 +491,27 @@ class Simulation:
                              f"({vx:.3g}, {vy:.3g}) m/s {where}; the run went unstable or the box is too small")
 
     def next_dt(self):
-        """Adaptive step: min(CFL h/u_max, C_v h^2/nu, C_F sqrt(h/a_max), dt_max)."""
+        """Adaptive step: min(CFL h/u_max, C_v h^2/nu, C_F sqrt(h/a_max), C_p h/sqrt(p_max/rho0), dt_max).
+
+        The pressure limit belongs to the symmetric pressure gradient: its pair force grows with
+        the pressure itself, not with its difference, so a particle displaced by e from its
+        neighbours is pushed back at a frequency of about sqrt(p/rho0)/h; a step longer than
+        that overshoots (the still tank at dx = 2 cm, p = 9.8 kPa, blew up in 8 steps at
+        dt = 0.01 s and was still at dt = 0.005 s, C_p = 0.6). ``time.pressure_factor`` C_p = 0.5.
+        """
         c = self.case
         o = self.owned
         fl = o.kind == FLUID
         u_max = float(np.sqrt(np.max(np.sum(o.v[fl] ** 2, axis=1)))) if fl.any() else 0.0
         a_max = float(np.sqrt(np.max(np.sum(o.acc[fl] ** 2, axis=1)))) if fl.any() else 0.0
-        u_max = self.comm.allreduce(u_max, op=MPI.MAX)
-        a_max = max(self.comm.allreduce(a_max, op=MPI.MAX), float(np.linalg.norm(self.g)))
+        p_max = float(np.max(o.p[fl])) if fl.any() else 0.0
+        peaks = np.array([u_max, a_max, p_max])
+        self.comm.Allreduce(MPI.IN_PLACE, peaks, op=MPI.MAX)
+        u_max, a_max, p_max = peaks
+        a_max = max(a_max, float(np.linalg.norm(self.g)))
         dt = c.dt_max_s
+        if c.pressure_gradient == "symmetric" and p_max > 0:
+            dt = min(dt, c.pressure_factor * self.h / math.sqrt(p_max / self.rho0))
         if u_max > 0:
             dt = min(dt, c.cfl * self.h / u_max)
         if self.nu > 0:

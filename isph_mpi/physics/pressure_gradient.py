@@ -1,10 +1,34 @@
 """Pressure gradient for the corrector step.
 
-* ``corrected_difference`` (default): ``grad p_i = L_i sum_j V_j (p_j - p_i) grad_i W_ij``,
+* ``corrected_difference``: ``grad p_i = L_i sum_j V_j (p_j - p_i) grad_i W_ij``,
   ``V_j = m_j / rho_j`` (Bonet & Lok 1999 correction): exact for linear pressure, so the
   free-surface and wall-adjacent particles feel the right hydrostatic force.
 * ``symmetric``: ``grad p_i = rho_i sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2) grad_i W_ij``
   (Monaghan 1992): conserves momentum, but is inconsistent where the kernel is truncated.
+* ``contact`` (default): the corrected difference plus, on particles at or next to the free
+  surface, a short-range contact term
+
+      sum_{j: r_ij < dx} phi(r_ij) V_j (p_i + p_j) grad_i W_ij,   phi = min(1, (dx - r_ij) / (dx/4))
+
+  that is the symmetric form's pair force for pairs closer than the lattice spacing and zero
+  for a lattice at rest.
+
+Why the contact term. The difference form has no force between two particles at the same
+pressure, and free-surface particles all carry the same Dirichlet pressure: in a splash, sheets
+that fold and drops that fall back pass into each other, the density source then pushes the
+overlap apart within a step or two, and the corrected gradient of the sparse neighbourhood
+amplifies it. In the Heinrich (1992) case this turned the splash above the wedge into a cloud
+of particles at 1-3 m/s that grew until the end of the run (dx = 2 cm: 36,000 speed-limited
+particle-steps, fluid volume -8 % at 3 s; the 20 m flume failed at 4.6 s). The symmetric form
+repels such pairs, with a force proportional to p_i + p_j, and removed the cloud (0 speed
+limits, volume +0.0 %), but it makes a square lattice at rest unstable (a still tank's top rows
+reached 0.2-1 m/s in 2 s). The contact term keeps that repulsion only below the lattice spacing,
+where no pair of a lattice at rest is: the still tank is exact again and the splash stays water.
+Measured at dx = 4 cm (mean u^2 above the wedge at t = 3 s, m2/s2): corrected difference 3.0,
+symmetric 0.04, contact 0.04; tried and withdrawn: the plain difference (no L) 9.9, symmetric
+rows only at the free surface or at div r < 1.2, or symmetric pairs of two free-surface
+particles (2-10), and the corrected difference without the Taylor velocity correction of the
+shifting step (0.4 at 4 cm, spray again at 2 cm).
 """
 import numba as nb
 import numpy as np
@@ -12,13 +36,16 @@ import numpy as np
 from .kernels import dw
 from .ppe import neumann_dp
 
-GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1}
+GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1, "contact": 2}
 
 
 @nb.njit(cache=True)
 def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, h, kernel,
-                      rho0, form):
+                      rho0, form, contact_rows, dx):
     """Pressure gradient (Pa/m) at the first ``n_local`` particles.
+
+    ``contact_rows`` (owned, bool) says where the ``contact`` form adds its contact term; ``dx``
+    is its range.
 
     A boundary neighbour ``j`` of fluid particle ``i`` carries the pressure of the Neumann pair
     of :func:`isph_mpi.physics.ppe.neumann_dp`.
@@ -27,6 +54,9 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
     for i in range(n_local):
         gx = 0.0
         gy = 0.0
+        cx = 0.0
+        cy = 0.0
+        contact = form == 2 and contact_rows[i]
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
             if j == i:
@@ -40,15 +70,19 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
             p_j = p[j]
             if kind[j] != 0:
                 p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
-            if form == 0:
+            if contact and r_ij < dx:
+                cc = min(1.0, 4.0 * (dx - r_ij) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
+                cx += cc * x_ij
+                cy += cc * y_ij
+            if form != 1:
                 c = m[j] / rho[j] * (p_j - p[i]) * f
             else:
                 c = rho[i] * m[j] * (p[i] / (rho[i] * rho[i]) + p_j / (rho[j] * rho[j])) * f
             gx += c * x_ij
             gy += c * y_ij
-        if form == 0:
-            out[i, 0] = L[i, 0, 0] * gx + L[i, 0, 1] * gy
-            out[i, 1] = L[i, 1, 0] * gx + L[i, 1, 1] * gy
+        if form != 1:
+            out[i, 0] = L[i, 0, 0] * gx + L[i, 0, 1] * gy + cx
+            out[i, 1] = L[i, 1, 0] * gx + L[i, 1, 1] * gy + cy
         else:
             out[i, 0] = gx
             out[i, 1] = gy

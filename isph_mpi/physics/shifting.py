@@ -59,3 +59,20 @@ def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, 
         out[i, 0] = sx
         out[i, 1] = sy
     return out
+
+
+@nb.njit(cache=True)
+def near_free_surface(kind, fs, nbr_ptr, nbr_idx, n_local):
+    """True for owned fluid particles that are free-surface particles or have one as a neighbour."""
+    out = np.zeros(n_local, dtype=np.bool_)
+    for i in range(n_local):
+        if kind[i] != 0:
+            continue
+        near = fs[i] == 1
+        k = nbr_ptr[i]
+        while not near and k < nbr_ptr[i + 1]:
+            j = nbr_idx[k]
+            near = kind[j] == 0 and fs[j] == 1
+            k += 1
+        out[i] = near
+    return out
