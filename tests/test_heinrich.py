@@ -1,5 +1,7 @@
-"""Heinrich (1992) free wedge: it accelerates from rest, reaches the floor and stops between 0.75
-and 1.1 s; no fluid particle is inside the wedge or behind the walls."""
+"""Heinrich (1992) free wedge at the case's spacing (2 cm), 3 s: it accelerates from rest, reaches
+the floor and stops between 0.75 and 1.1 s; no fluid particle is inside the wedge or behind the
+walls; the leading crest travels near sqrt(gh); the splash above the wedge stays water (fluid
+volume conserved, no spray) and the waves run up the beach and down again."""
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -16,13 +18,14 @@ def wedge_run():
     comm = MPI.COMM_WORLD
     sim = Simulation(case("heinrich1992"), comm)
     sim.initialise()
-    series, inside, gauges = [], [], []
+    series, inside, gauges, runup = [], [], [], []
     monitors = Monitors(sim, None)
 
     def watch(s):
         vals = monitors.sample()
         if vals:
             gauges.append([s.t, *vals["gauges"]])
+            runup.append([s.t, *vals["runup"]])
         m = s.slides[0]
         series.append((s.t, m.state.s, m.state.v))
         o = s.owned
@@ -32,8 +35,11 @@ def wedge_run():
         n_wall = int(np.sum(geometry.signed_wall_distance(o.x[fl], s.case.walls) < -0.25 * s.dx))
         inside.append(comm.allreduce(n_in + n_wall, op=MPI.SUM))
 
-    run_to(sim, 1.8, on_step=watch)
+    vol0 = sim.fluid_volume()
+    run_to(sim, 3.0, on_step=watch)
     sim.gauge_series = np.array(gauges)
+    sim.runup_series = np.array(runup)
+    sim.volume_change = sim.fluid_volume() / vol0 - 1.0
     return sim, np.array(series), np.array(inside)
 
 
@@ -63,16 +69,38 @@ def test_no_fluid_inside_wedge_or_walls(wedge_run):
 
 def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
     """The leading crest (first maximum above 5 mm) reaches x = 3, 4, 5 m at times whose slope is
-    near sqrt(g h), h = 1 m. The issue asks for 10 %; measured 0.93 sqrt(gh) in the full run with
-    snapshot landings and 0.89 here (a different step sequence: the splash zone is chaotic), and the
-    crest slows between the gauges (dispersion), so this asserts 15 %."""
+    within 10 % of sqrt(g h), h = 1 m (measured 0.925 sqrt(gh) in the full run; the crest slows
+    a little between the gauges: dispersion)."""
     sim = wedge_run[0]
     g = sim.gauge_series
     arrivals = [first_crest_above(g[:, 0], g[:, k + 1], 0.005)[0] for k in range(3)]
     assert None not in arrivals, arrivals
     speed = np.polyfit(arrivals, [3.0, 4.0, 5.0], 1)[0]
     print(f"crest arrivals {arrivals}, speed {speed:.3f} m/s = {speed / np.sqrt(9.81):.3f} sqrt(gh)")
-    assert abs(speed / np.sqrt(9.81) - 1.0) < 0.15
+    assert abs(speed / np.sqrt(9.81) - 1.0) < 0.10
+
+
+def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
+    """The splash above the wedge settles instead of turning into a cloud of fast particles (the
+    defect of the plain corrected pressure gradient, see isph_mpi.physics.pressure_gradient):
+    to 3 s fewer than 100 of its 3.4e7 particle-steps reach the spray speed limit (36,000 with the
+    plain corrected gradient; 0-2 measured) and the fluid volume is kept within 1 %. The
+    leading wave runs up the 15 deg beach by more than 5 cm and runs down again to less than
+    half of that by 3 s."""
+    sim = wedge_run[0]
+    limited = sim.comm.allreduce(sim.speed_limited)
+    print(f"{limited} speed-limited particle-steps, volume change {100 * sim.volume_change:+.2f} %")
+    assert limited < 100, f"{limited} particle-steps at the spray speed limit"
+    assert abs(sim.volume_change) < 0.01, f"fluid volume changed by {100 * sim.volume_change:.2f} %"
+    t, r = sim.runup_series[:, 0], sim.runup_series[:, 1]
+    ok = np.isfinite(r)
+    # a running median over 0.05 s drops the one-sample spikes of a film or a drop on the beach
+    r = np.array([np.median(r[max(0, i - 2):i + 3][ok[max(0, i - 2):i + 3]]) if ok[i] else np.nan
+                  for i in range(len(r))])
+    k = int(np.argmax(np.where(ok, r, -np.inf)))
+    print(f"largest run-up {r[k]:.3f} m at {t[k]:.2f} s; at 3 s {r[ok][-1]:.3f} m")
+    assert r[k] > 0.05
+    assert r[ok][-1] < 0.5 * r[k]
 
 
 def test_gauges_on_one_and_two_ranks_agree():

@@ -8,10 +8,11 @@
 * ``contact`` (default): the corrected difference plus, on particles at or next to the free
   surface, a short-range contact term
 
-      sum_{j: r_ij < dx} phi(r_ij) V_j (p_i + p_j) grad_i W_ij,   phi = min(1, (dx - r_ij) / (dx/4))
+      sum_{j: r_ij < dx} phi(r_ij) V_j max(p_i + p_j, 0) grad_i W_ij,   phi = min(1, (dx - r_ij) / (dx/4))
 
-  that is the symmetric form's pair force for pairs closer than the lattice spacing and zero
-  for a lattice at rest.
+  that is the symmetric form's pair force for pairs closer than the lattice spacing, zero for
+  a lattice at rest, and never attractive (a wall point's extended pressure, or suction where
+  negative pressure is allowed, would otherwise pull close pairs together).
 
 Why the contact term. The difference form has no force between two particles at the same
 pressure, and free-surface particles all carry the same Dirichlet pressure: in a splash, sheets
@@ -70,7 +71,7 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
             p_j = p[j]
             if kind[j] != 0:
                 p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
-            if contact and r_ij < dx:
+            if contact and r_ij < dx and p[i] + p_j > 0.0:
                 cc = min(1.0, 4.0 * (dx - r_ij) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
                 cx += cc * x_ij
                 cy += cc * y_ij
