@@ -8,8 +8,8 @@ CI and 18 % without it: round-off differences, from threaded BLAS in the solver'
 presumably, grow that much in the flow over the slide by 0.35 s), and g2,
 not reached yet by the waves, within 1 mm of still water. Known defect (strict xfail): the modelled trough is 35 % too deep (-5.3 mm against
 -3.9 mm). The full 2 s comparison is postprocess/bp11_compare.py on a run of
-runs/zhou_teng_2010_case_a.toml, which breaks up behind the slide's thin tail after about
-0.25-0.5 s at dx = 4 mm (README: known limitations)."""
+runs/zhou_teng_2010_case_a.toml (dx = 4 mm: 32-36 % RMS at g1 and g2, README: known
+limitations)."""
 import numpy as np
 import pytest
 from mpi4py import MPI
