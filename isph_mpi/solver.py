@@ -24,12 +24,12 @@ from mpi4py import MPI
 
 from . import geometry
 from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate, owner_of
-from .physics.density import density_geometry, density_split, velocity_divergence
+from .physics.density import density_geometry, density_split, near_free_surface, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_neighbour_lists
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
-from .physics.shifting import near_free_surface, shifting_displacement
+from .physics.shifting import shifting_displacement
 from .physics.viscosity import viscous_acceleration
 from .slide import body_pressure_force
 
@@ -373,6 +373,7 @@ class Simulation:
         with T("communication"):
             hfs, hcol, hps = halo.exchange([fs, col, p_surf])
         fs_all = np.concatenate([fs, hfs])
+        near_surface = near_free_surface(kind_all, fs_all, ptr, idx, n)
         # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
         # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
         # truncated) only measures compression, in the density-invariant source.
@@ -382,7 +383,7 @@ class Simulation:
         with T("ppe_assembly"):
             div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
                 if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, fs_all, ptr, idx, n, rho0, dt,
+            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source],
                                      c.blend_alpha)
             indptr, cols, vals, rhs = assemble_ppe(
@@ -406,9 +407,8 @@ class Simulation:
             (hp,) = halo.exchange([p])
         p_all = np.concatenate([p, hp])
         with T("corrector"):
-            contact_rows = near_free_surface(kind_all, fs_all, ptr, idx, n)
             gp = pressure_gradient(xs_all, m_all, rho_c, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, L, ptr, idx, n, h, kern,
-                                   rho0, GRADIENT_IDS[c.pressure_gradient], contact_rows, self.dx)
+                                   rho0, GRADIENT_IDS[c.pressure_gradient], near_surface, self.dx)
             v_new = v_star.copy()
             v_new[fluid] -= dt * gp[fluid] / rho0
             x_new = o.x.copy()
@@ -428,7 +428,7 @@ class Simulation:
         with T("shifting"):
             if c.shifting_coefficient > 0:
                 dr = shifting_displacement(xs_all, v_new,
-                                           m_all, kind_all, fs_all, normal, ptr, idx, n, h, kern, rho0,
+                                           m_all, kind_all, near_surface, normal, ptr, idx, n, h, kern, rho0,
                                            self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
                 grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_c, L, ptr, idx, n, h, kern)
                 x_new += dr

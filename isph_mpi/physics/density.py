@@ -141,3 +141,22 @@ def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kernel
             s += f * ((v[j, 0] - v[i, 0]) * x_ij + (v[j, 1] - v[i, 1]) * y_ij)
         out[i] = s / rho[i]
     return out
+
+
+@nb.njit(cache=True)
+def near_free_surface(kind, fs, nbr_ptr, nbr_idx, n_local):
+    """True for owned fluid particles that are free-surface particles or have one as a neighbour
+    (the rows whose kernel reaches the surface: one-sided density relaxation in the PPE source,
+    the pressure gradient's contact term, tangential-only shifting)."""
+    out = np.zeros(n_local, dtype=np.bool_)
+    for i in range(n_local):
+        if kind[i] != 0:
+            continue
+        near = fs[i] == 1
+        k = nbr_ptr[i]
+        while not near and k < nbr_ptr[i + 1]:
+            j = nbr_idx[k]
+            near = kind[j] == 0 and fs[j] == 1
+            k += 1
+        out[i] = near
+    return out

@@ -65,7 +65,7 @@ SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
 
 
 @nb.njit(cache=True)
-def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_local, rho0, dt, source, alpha):
+def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, near_surface, n_local, rho0, dt, source, alpha):
     """Negative PPE source ``-S_i`` for owned fluid particles (zero elsewhere).
 
     In the blend, the density relaxation acts both ways on particles with a full kernel
@@ -83,15 +83,8 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, fs, nbr_ptr, nbr_idx, n_
             out[i] = df
         else:
             err = rho_n[i] - rho0
-            if err < 0.0:
-                interior = div_r[i] >= 1.85
-                for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-                    j = nbr_idx[k]
-                    if kind[j] == 0 and fs[j] == 1:
-                        interior = False
-                        break
-                if not interior:
-                    err = 0.0
+            if err < 0.0 and (div_r[i] < 1.85 or near_surface[i]):
+                err = 0.0
             out[i] = df + alpha * err / (rho0 * dt * dt)
     return out
 

@@ -15,9 +15,10 @@ from .kernels import dw, w
 
 
 @nb.njit(cache=True)
-def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, h, kernel,
+def shifting_displacement(x, v, m, kind, near_surface, normal, nbr_ptr, nbr_idx, n_local, h, kernel,
                           rho0, dx, dt, coefficient, max_shift):
-    """Shift vectors (m) of owned fluid particles; zero for walls and slides."""
+    """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``near_surface``
+    (owned, bool) is :func:`isph_mpi.physics.density.near_free_surface`."""
     out = np.zeros((n_local, 2))
     w_dx = w(dx, h, kernel)
     for i in range(n_local):
@@ -25,13 +26,10 @@ def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, 
             continue
         gx = 0.0
         gy = 0.0
-        near_surface = fs[i] == 1
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
             if j == i:
                 continue
-            if kind[j] == 0 and fs[j] == 1:
-                near_surface = True
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
@@ -45,7 +43,7 @@ def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, 
         d = coefficient * h * speed * dt
         sx = -d * gx
         sy = -d * gy
-        if near_surface:
+        if near_surface[i]:
             nx = normal[i, 0]
             ny = normal[i, 1]
             dot = sx * nx + sy * ny
@@ -60,19 +58,3 @@ def shifting_displacement(x, v, m, kind, fs, normal, nbr_ptr, nbr_idx, n_local, 
         out[i, 1] = sy
     return out
 
-
-@nb.njit(cache=True)
-def near_free_surface(kind, fs, nbr_ptr, nbr_idx, n_local):
-    """True for owned fluid particles that are free-surface particles or have one as a neighbour."""
-    out = np.zeros(n_local, dtype=np.bool_)
-    for i in range(n_local):
-        if kind[i] != 0:
-            continue
-        near = fs[i] == 1
-        k = nbr_ptr[i]
-        while not near and k < nbr_ptr[i + 1]:
-            j = nbr_idx[k]
-            near = kind[j] == 0 and fs[j] == 1
-            k += 1
-        out[i] = near
-    return out
