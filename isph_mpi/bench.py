@@ -60,7 +60,7 @@ def main(argv=None):
         a = base_case.water[0].box_m[1] - base_case.water[0].box_m[0]
         hgt = base_case.water[0].box_m[3] - base_case.water[0].box_m[2]
         # fluid ~ a*hgt/dx^2, walls ~ 3 layers along the tank perimeter: solve for dx
-        perim = 2 * 0.45 + 0.584
+        perim = sum(math.dist(a, b) for w in base_case.walls for a, b in zip(w.points_m, w.points_m[1:]))
         dx = (3 * perim + math.sqrt(9 * perim ** 2 + 4 * target * a * hgt)) / (2 * target)
         case = base_case.with_overrides(spacing_m=dx)
         comm.Barrier()

@@ -57,6 +57,13 @@ class Gauge:
     x_m: float
 
 
+@dataclass(frozen=True)
+class Probe:
+    """A pressure probe: a point on a wall (or in the water) whose pressure is sampled."""
+    name: str
+    point_m: tuple  # (x, y)
+
+
 @dataclass
 class Case:
     name: str
@@ -89,8 +96,11 @@ class Case:
     # solver
     ppe_source: str
     blend_alpha: float
+    density_relaxation: str
+    density_relaxation_time_factor: float
     pressure_gradient: str
     free_surface_threshold: float
+    surface_transition: float
     surface_pressure: str
     shifting_coefficient: float
     shifting_max_fraction: float
@@ -98,12 +108,17 @@ class Case:
     petsc_options: dict
     clamp_negative_pressure: bool
     max_speed_m_s: float
+    push_out: bool
+    artificial_viscosity: float
+    fast_speed_m_s: float
     # geometry
     domain_box_m: tuple
     walls: tuple
     water: tuple
     gauges: tuple = ()
     gauge_interval_s: float = 0.01
+    probes: tuple = ()
+    probe_interval_s: float = 0.001
     slides: tuple = ()
     runup_beach_m: tuple | None = None  # ((x0, y0), (x1, y1)): the beach line, water's edge searched along it
     vtk_enabled: bool = True
@@ -115,6 +130,16 @@ class Case:
     @property
     def h_m(self) -> float:
         return self.h_factor * self.spacing_m
+
+    @property
+    def fast_speed(self) -> float:
+        """The speed (m/s) above which a fluid particle-step counts as fast in summary.json:
+        ``solver.fast_speed_m_s``, or Ritter's dam-break front speed ``2 sqrt(g H)`` of the
+        tallest water box, the fastest a flow released from rest by gravity alone can run."""
+        if self.fast_speed_m_s > 0:
+            return self.fast_speed_m_s
+        height = max(w.box_m[3] - w.box_m[2] for w in self.water)
+        return 2.0 * math.sqrt(math.hypot(*self.gravity_m_s2) * height)
 
     @property
     def sha256(self) -> str:
@@ -202,17 +227,32 @@ SCHEMA = {
         "ppe_source": (str, "blend",
                        lambda v: v in ("density_invariant", "divergence_free", "blend"),
                        "\"density_invariant\", \"divergence_free\" or \"blend\""),
-        "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1, "a weight in [0, 1]"),
+        "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1,
+                        "a weight in [0, 1]: the largest fraction of a density error removed in one step"),
+        "density_relaxation": (str, "time_scale", lambda v: v in ("time_scale", "per_step", "none"),
+                               "\"time_scale\" (errors relaxed over a fixed time), \"per_step\" "
+                               "(a fraction blend_alpha per step) or \"none\""),
+        "density_relaxation_time_factor": (float, 1.0, _pos,
+                                           "tau / sqrt(h/|g|) > 0 of the blend's density relaxation, e.g. 1"),
         "pressure_gradient": (str, "contact",
                               lambda v: v in ("contact", "corrected_difference", "symmetric"),
                               "\"contact\", \"corrected_difference\" or \"symmetric\""),
         "free_surface_threshold": (float, 1.5, lambda v: 0 < v < 2, "a value of div r in (0, 2), e.g. 1.5"),
+        "surface_transition": (float, 0.0, lambda v: 0 <= v < 0.5,
+                               "a width in div r in [0, 0.5) of the free-surface transition, e.g. 0.2, or 0 for none"),
         "surface_pressure": (str, "depth", lambda v: v in ("depth", "zero"), "\"depth\" or \"zero\""),
         "shifting_coefficient": (float, 2.0, _nonneg, "A >= 0 in D = A h |u| dt, e.g. 2"),
         "shifting_max_fraction": (float, 0.2, lambda v: 0 <= v <= 1, "a fraction of dx in [0, 1]"),
         "rebalance_threshold": (float, 0.1, _pos, "a load imbalance fraction, e.g. 0.1"),
         "clamp_negative_pressure": (bool, True, None, "true or false"),
-        "max_speed_m_s": (float, 0.0, _nonneg, "a speed limit for spray in m/s, or 0 for none"),
+        "max_speed_m_s": (float, 0.0, _nonneg, "a speed limit for spray in m/s (a safety valve), or 0 for none"),
+        "artificial_viscosity": (float, 0.0, lambda v: 0 <= v <= 1,
+                                 "alpha >= 0 of the artificial viscosity on approaching pairs, e.g. 0.05, or 0"),
+        "push_out": (bool, False, None,
+                     "true (safety valve: put fluid found behind a wall or inside a slide back) or false"),
+        "fast_speed_m_s": (float, 0.0, _nonneg,
+                           "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
+                           "or 0 for 2 sqrt(g H) of the tallest water box"),
         "petsc_options": (dict, {}, None, "a table of PETSc options without the ppe_ prefix"),
     },
     "domain": {
@@ -222,6 +262,10 @@ SCHEMA = {
     "gauges": {
         "interval_s": (float, 0.01, _pos, "a positive sampling interval in s"),
         "x_m": (dict, {}, None, "a table name = x position in m"),
+    },
+    "probes": {
+        "interval_s": (float, 0.001, _pos, "a positive sampling interval in s, e.g. 0.001"),
+        "points_m": (dict, {}, None, "a table name = [x, y] in m"),
     },
     "output": {
         "vtk": (bool, True, None, "true or false"),
@@ -420,6 +464,11 @@ def parse_case(text: str, path: Path | None = None) -> Case:
     gauges = []
     for gname, gx in sec["gauges"]["x_m"].items():
         gauges.append(Gauge(gname, _number_list(f"gauges.x_m.{gname}", [gx], 1)[0]))
+    probes = []
+    for pname, pt in sec["probes"]["points_m"].items():
+        if not isinstance(pt, list):
+            raise CaseError(f"probes.points_m.{pname}: {pt!r} is not a point; give [x, y] in m")
+        probes.append(Probe(pname, _number_list(f"probes.points_m.{pname}", pt, 2)))
     case = Case(
         name=sec["case"]["name"], title=sec["case"]["title"], path=path, text=text,
         end_s=t["end_s"], start_s=t["start_s"], output_interval_s=t["output_interval_s"],
@@ -429,14 +478,18 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         spacing_m=p["spacing_m"], h_factor=p["h_factor"], kernel=p["kernel"], wall_layers=p["wall_layers"],
         density_kg_m3=f["density_kg_m3"], kinematic_viscosity_m2_s=f["kinematic_viscosity_m2_s"],
         gravity_m_s2=gravity, turbulence=f["turbulence"], smagorinsky_coefficient=f["smagorinsky_coefficient"],
-        ppe_source=s["ppe_source"], blend_alpha=s["blend_alpha"], pressure_gradient=s["pressure_gradient"],
-        free_surface_threshold=s["free_surface_threshold"], surface_pressure=s["surface_pressure"],
+        ppe_source=s["ppe_source"], blend_alpha=s["blend_alpha"],
+        density_relaxation=s["density_relaxation"],
+        density_relaxation_time_factor=s["density_relaxation_time_factor"], pressure_gradient=s["pressure_gradient"],
+        free_surface_threshold=s["free_surface_threshold"], surface_transition=s["surface_transition"], surface_pressure=s["surface_pressure"],
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
         clamp_negative_pressure=s["clamp_negative_pressure"], max_speed_m_s=s["max_speed_m_s"],
+        push_out=s["push_out"], artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
-        gauge_interval_s=sec["gauges"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
+        gauge_interval_s=sec["gauges"]["interval_s"],
+        probes=tuple(probes), probe_interval_s=sec["probes"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
         slides=tuple(slides), runup_beach_m=beach,
         checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
         checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
@@ -462,6 +515,7 @@ def _check_geometry(case: Case) -> None:
     for g in case.gauges:
         if not (x0 < g.x_m < x1):
             raise CaseError(f"gauges.x_m.{g.name}: x = {g.x_m} m lies outside the domain; move the gauge")
+    _check_probes(case)
     for sl in case.slides:
         for pt in sl.polygon_m:
             if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):
@@ -474,3 +528,26 @@ def _check_geometry(case: Case) -> None:
     width = x1 - x0
     if dx > width / 4:
         raise CaseError(f"particles.spacing_m: {dx} m is too coarse for a {width} m domain; lower it")
+
+
+def _check_probes(case: Case) -> None:
+    """A probe must lie in the domain, on the fluid side of (or on) every wall line and outside
+    every slide at its start position."""
+    import numpy as np
+
+    from .geometry import _inside_polygon, signed_wall_distance
+
+    x0, x1, y0, y1 = case.domain_box_m
+    tol = 1e-6 * case.spacing_m
+    for pr in case.probes:
+        x, y = pr.point_m
+        if not (x0 < x < x1 and y0 < y < y1):
+            raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies outside domain.box_m; move the probe")
+        d = float(signed_wall_distance(np.array([pr.point_m]), case.walls)[0])
+        if d < -tol:
+            raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies {-d:.3g} m inside a wall; "
+                            "put the probe on the wall line or on its water side")
+        for sl in case.slides:
+            if _inside_polygon(np.array([pr.point_m]), sl.polygon_m)[0]:
+                raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies inside slide {sl.name}; "
+                                "move the probe")

@@ -12,6 +12,11 @@ owned and halo particles, and the results are combined with one reduction.
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the
   beach from the beach's lower end.
+* Pressure probe at a point ``x_p`` (on a wall): the kernel (Shepard) average over the fluid
+  particles within 2h of the point, each particle's pressure carried to the point hydrostatically,
+  ``p(x_p) = sum_j W_pj (p_j + rho0 g . (x_p - x_j)) / sum_j W_pj`` (the wall-pressure
+  extrapolation of Adami et al. 2012 for a wall at rest); 0 (the air) where no fluid particle is
+  within 2h. Sampled every ``probes.interval_s`` into ``pressure.csv`` (Pa).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
@@ -32,7 +37,10 @@ class Monitors:
         self.comm = sim.comm
         self.out = out_dir
         self.files = {}
-        self.next_t = self.case.start_s if resume is None else resume[1]
+        # next sample times of the series (gauges, run-up, slide) and of the pressure probes; a
+        # checkpoint of a run without probes holds one number
+        nxt = resume[1] if resume is not None else self.case.start_s
+        self.next_t, self.next_probe_t = (nxt, nxt) if not isinstance(nxt, (list, tuple)) else tuple(nxt)
         self.header = provenance_line
         self.resume_bytes = resume[0] if resume else None
         c = self.case
@@ -48,6 +56,8 @@ class Monitors:
                     cols += [f"{n}_s_m", f"{n}_v_m_s", f"{n}_a_m_s2", f"{n}_force_along_N_per_m",
                              f"{n}_force_normal_N_per_m"]
                 self._open("slide.csv", "time_s," + ",".join(cols))
+            if c.probes:
+                self._open("pressure.csv", "time_s," + ",".join(f"{p.name}_Pa" for p in c.probes))
 
     def _open(self, name, header):
         if self.resume_bytes is not None and name in self.resume_bytes:
@@ -66,11 +76,23 @@ class Monitors:
     def due(self):
         return self.sim.t >= self.next_t - 1e-12
 
+    @property
+    def next_times(self):
+        """The next sample times (checkpointed, see :meth:`__init__`)."""
+        return [self.next_t, self.next_probe_t]
+
     def sample(self, force=False):
-        """Sample everything if the interval has passed (or ``force``); returns the values."""
+        """Sample what is due (everything with ``force``); returns the series values (or None
+        if they were not due); probes go to pressure.csv on their own interval."""
+        sim = self.sim
+        if self.case.probes and (force or sim.t >= self.next_probe_t - 1e-12):
+            values = self.probes()
+            if self.comm.Get_rank() == 0 and self.files:
+                self._line("pressure.csv", [f"{sim.t:.6f}"] + [f"{v:.6g}" for v in values])
+            while self.next_probe_t <= sim.t + 1e-12:
+                self.next_probe_t += self.case.probe_interval_s
         if not (force or self.due()):
             return None
-        sim = self.sim
         vals = {}
         if self.case.gauges or self.case.runup_beach_m:
             x_all, m_all, k_all = sim.with_halo()
@@ -112,6 +134,27 @@ class Monitors:
         self.files = {}
 
     # ---------------------------------------------------------------------------------------
+    def probes(self):
+        """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
+        from .physics.indicator import shepard_average
+
+        sim = self.sim
+        o = sim.owned
+        g = sim.g
+        # each particle's pressure less its hydrostatic part, so that one Shepard average per
+        # point carries every particle's pressure to the point along g
+        p_less = o.p - sim.rho0 * (o.x @ g)
+        x_all, _, k_all, p_all = sim.with_halo(extra=[p_less])
+        pts = np.array([pr.point_m for pr in self.case.probes])
+        mine = self._mine(pts[:, 0])
+        out = np.zeros(len(pts))
+        if mine.any():
+            avg = shepard_average(pts[mine], x_all, p_all[:, None], k_all, sim.h, sim.kernel)[:, 0]
+            out[mine] = np.where(np.isfinite(avg), avg + sim.rho0 * (pts[mine] @ g), 0.0)
+        res = np.empty_like(out)
+        self.comm.Allreduce(out, res, op=MPI.SUM)
+        return res
+
     def _mine(self, xs):
         """Which sample x positions lie in this rank's slab."""
         sim = self.sim

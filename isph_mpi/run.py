@@ -203,7 +203,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     def run_state():
         return {"case_sha256": prov["case_sha256"], "k_snap": k_snap,
                 "pvd_entries": writer.entries if writer else [], "csv_bytes": monitors.sizes(),
-                "next_sample_t": monitors.next_t, "mass0": mass0, "vol0": vol0, "segments": segments}
+                "next_sample_t": monitors.next_times, "mass0": mass0, "vol0": vol0, "segments": segments}
 
     t_loop = time.perf_counter()
     last_report = t_loop
@@ -277,6 +277,11 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),
         "speed_limited_particle_steps": comm.allreduce(sim.speed_limited),
         "pushed_out_of_walls_and_slides": comm.allreduce(sim.pushed_out),
+        "wall_crossings": comm.allreduce(sim.wall_crossings),
+        "negative_pressure_clamped_particle_steps": comm.allreduce(sim.clamped),
+        "fast_speed_m_s": case.fast_speed,
+        "fast_particle_steps": comm.allreduce(sim.fast_steps),
+        "fluid_particle_steps": n_fluid * (sim.step_count - step0),
         "ppe_fallback_solves": sim.solver.fallbacks,
         "ppe_preconditioner_setups": sim.solver.setups,
         "peak_rss_bytes_max_rank": mem_peak,

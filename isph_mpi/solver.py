@@ -11,7 +11,8 @@ One step (DESIGN.md sections 3 and 4), as :meth:`Simulation.step` reads:
 6. PPE rows (owned, global column ids) -> one PETSc KSP solve for p^{n+1}
 7. halo refresh of p; corrector u^{n+1} = u* - dt grad p / rho*,  r^{n+1} = r^n + dt (u^{n+1} + u^n)/2
 8. Fickian shifting of r^{n+1} with a Taylor correction of u^{n+1}
-9. next dt from CFL, viscous and force limits
+9. detectors (fluid behind walls or inside slides, fast fluid) and the optional safety valves
+10. commit the new state; the next dt from CFL, viscous and force limits (:meth:`next_dt`)
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ import math
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 from mpi4py import MPI
@@ -31,7 +33,7 @@ from .physics.neighbours import build_neighbour_lists
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
-from .physics.viscosity import eddy_viscosity, viscous_acceleration
+from .physics.viscosity import artificial_viscosity, eddy_viscosity, viscous_acceleration
 from .slide import body_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
@@ -73,6 +75,10 @@ class Owned:
     def replace(self, arrays):
         for k, a in zip(STATE, arrays):
             setattr(self, k, a)
+
+
+class _StepData(SimpleNamespace):
+    """The arrays one step passes from stage to stage (owned first, then halo, in ``*_all``)."""
 
 
 class Timers:
@@ -157,8 +163,11 @@ class Simulation:
         self.migrate_every = 50
         self.halo_width = 2.0 * self.h + 0.6 * self.h + self.stray_margin
         self.steps_since_migration = 0
-        self.speed_limited = 0
-        self.pushed_out = 0
+        self.speed_limited = 0  # particle-steps slowed by the max_speed_m_s valve
+        self.pushed_out = 0  # particles put back by the push_out valve
+        self.wall_crossings = 0  # particle-steps found behind a wall line or inside a slide
+        self.fast_steps = 0  # fluid particle-steps faster than case.fast_speed
+        self.clamped = 0  # fluid particle-steps whose negative pressure was clamped to 0
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -225,6 +234,9 @@ class Simulation:
             "steps_since_migration": self.steps_since_migration,
             "speed_limited": self.comm.allreduce(self.speed_limited),
             "pushed_out": self.comm.allreduce(self.pushed_out),
+            "wall_crossings": self.comm.allreduce(self.wall_crossings),
+            "fast_steps": self.comm.allreduce(self.fast_steps),
+            "clamped": self.comm.allreduce(self.clamped),
             "nu_t_max": self.comm.allreduce(self.nu_t_max, op=MPI.MAX),  # the next dt's viscous limit
             "cuts": [float(c) for c in self.cuts],
             "ppe_iterations": [int(i) for i in self.ppe_iterations],
@@ -249,6 +261,9 @@ class Simulation:
             self.steps_since_migration = g["steps_since_migration"]
             self.speed_limited = g["speed_limited"] if self.rank == 0 else 0
             self.pushed_out = g.get("pushed_out", 0) if self.rank == 0 else 0
+            self.wall_crossings = g.get("wall_crossings", 0) if self.rank == 0 else 0
+            self.fast_steps = g.get("fast_steps", 0) if self.rank == 0 else 0
+            self.clamped = g.get("clamped", 0) if self.rank == 0 else 0
             self.nu_t_max = g.get("nu_t_max", 0.0)
             self.ppe_iterations = list(g["ppe_iterations"])
             self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
@@ -301,186 +316,266 @@ class Simulation:
         return True
 
     def step(self, dt):
-        """Advance the owned particles by one step of ``dt`` seconds."""
-        T = self.timers
-        c = self.case
-        h, kern, rho0 = self.h, self.kernel, self.rho0
+        """Advance the owned particles by one step of ``dt`` seconds: the stages of the method
+        (module docstring), each one method below."""
+        reordered = self._migrate()
+        s = _StepData(dt=dt, fluid=self.owned.kind == FLUID)
+        self._move_slides(s)
+        self._neighbours_at_rn(s)
+        self._predict(s)
+        self._geometry_at_r_star(s)
+        self._solve_pressure(s, reordered)
+        self._correct(s)
+        self._shift(s)
+        self._detect_and_guard(s)
+        self._commit(s)
+        self._check_health()
 
-        # 1. migration
-        with T("communication"):
-            reordered = self._rebalance_and_migrate()
+    # the stages of one step ------------------------------------------------------------------
+    def _migrate(self):
+        """1. Particles to the slab that owns them; True if the owned set changed."""
+        with self.timers("communication"):
+            return self._rebalance_and_migrate()
+
+    def _move_slides(self, s):
+        """Slide kinematics at t + dt (prescribed, or free from the last fluid force)."""
         o = self.owned
-        n = o.n_local
-        fluid = o.kind == FLUID
-        # slides: kinematics at t + dt (prescribed, or free from the last fluid force)
-        slide_moves = []
+        s.slide_moves = []
         for k, motion in enumerate(self.slides):
             s_old = motion.state.s
-            st = motion.advance(self.t, dt, self.slide_force[k])
+            st = motion.advance(self.t, s.dt, self.slide_force[k])
             sel = o.body == k
             o.acc[sel] = st.a * motion.t_hat
-            slide_moves.append((sel, (st.s - s_old) * motion.t_hat, st.v * motion.t_hat))
+            s.slide_moves.append((sel, (st.s - s_old) * motion.t_hat, st.v * motion.t_hat))
 
-        # 2. halo at r^n
+    def _neighbours_at_rn(self, s):
+        """2. Halo exchange and neighbour lists at r^n; the density's wall part at r^n."""
+        o, T = self.owned, self.timers
+        n = o.n_local
         with T("communication"):
-            halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
-            hx, hv, hm, hrho, hkind, hacc, hnw = halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
-        x_all = np.concatenate([o.x, hx])
-        v_all = np.concatenate([o.v, hv])
-        m_all = np.concatenate([o.m, hm])
-        rho_all = np.concatenate([o.rho, hrho])
-        kind_all = np.concatenate([o.kind, hkind])
+            s.halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
+            hx, hv, hm, hrho, hkind, hacc, hnw = s.halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
+        s.x_all = np.concatenate([o.x, hx])
+        s.v_all = np.concatenate([o.v, hv])
+        s.m_all = np.concatenate([o.m, hm])
+        s.rho_all = np.concatenate([o.rho, hrho])
+        s.kind_all = np.concatenate([o.kind, hkind])
         # g - a of every boundary particle (the Neumann pairs); unused for fluid entries
-        g_minus_a = self.g - np.concatenate([o.acc, hacc])
-        nw_all = np.concatenate([o.nw, hnw])
-        n_all = len(x_all)
+        s.g_minus_a = self.g - np.concatenate([o.acc, hacc])
+        s.nw_all = np.concatenate([o.nw, hnw])
+        s.n_all = len(s.x_all)
         with T("neighbours"):
-            ptr, idx = build_neighbour_lists(x_all, n, n_all, self.radius)
+            ptr, idx = build_neighbour_lists(s.x_all, n, s.n_all, self.radius)
         with T("density"):
             # wall part of the density at r^n: the predictor's own displacement of particle i
             # towards a wall is answered by the wall rows of the PPE, not by the density source
-            rho_fluid_n, rho_wall_n = density_split(x_all, m_all, kind_all, ptr, idx, n, h, kern)
-            rho_n = rho_fluid_n + rho_wall_n
-
+            rho_fluid_n, s.rho_wall_n = density_split(s.x_all, s.m_all, s.kind_all, ptr, idx, n, self.h, self.kernel)
+            s.rho_n = rho_fluid_n + s.rho_wall_n
         # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
         # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
-        # truncated) only measures compression, in the density-invariant source.
-        rho_c = np.full(n_all, rho0)
+        # truncated) only measures compression, in the density source.
+        s.rho_c = np.full(s.n_all, self.rho0)
+        s.ptr, s.idx = ptr, idx
 
-        # 3. predictor
-        nu_t_all = np.zeros(n_all)
+    def _predict(self, s):
+        """3. u* = u^n + dt (g + nu lap u^n), r* = r^n + dt u* (slides: their own motion)."""
+        o, c, T = self.owned, self.case, self.timers
+        n, dt = o.n_local, s.dt
+        nu_t_all = np.zeros(s.n_all)
         if c.turbulence == "sps":
             with T("predictor"):
                 # uncorrected gradient at r^n (the correction matrices exist at r* only)
                 no_correction = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
-                grad_u_n = velocity_gradient(x_all, v_all, m_all, rho_c, no_correction, ptr, idx, n, h, kern)
+                grad_u_n = velocity_gradient(s.x_all, s.v_all, s.m_all, s.rho_c, no_correction, s.ptr, s.idx, n,
+                                             self.h, self.kernel)
                 nu_t = eddy_viscosity(grad_u_n, o.kind, c.smagorinsky_coefficient * self.dx)
             with T("communication"):
-                (hnu,) = halo.exchange([nu_t])
+                (hnu,) = s.halo.exchange([nu_t])
             nu_t_all = np.concatenate([nu_t, hnu])
             self.nu_t_max = float(nu_t.max()) if n else 0.0
         with T("predictor"):
-            visc = viscous_acceleration(x_all, v_all, m_all, rho_all, kind_all, ptr, idx, n, h, kern, self.nu,
-                                        nu_t_all) if self.nu > 0 or c.turbulence == "sps" else np.zeros((n, 2))
-            v_star = o.v.copy()
-            v_star[fluid] += dt * (self.g + visc[fluid])
-            for sel, _, vel in slide_moves:
-                v_star[sel] = vel
-            x_star = o.x + dt * v_star
-            for sel, disp, _ in slide_moves:
-                x_star[sel] = o.x[sel] + disp  # rigid: exactly the slide's displacement
+            if self.nu > 0 or c.turbulence == "sps":
+                visc = viscous_acceleration(s.x_all, s.v_all, s.m_all, s.rho_all, s.kind_all, s.ptr, s.idx, n,
+                                            self.h, self.kernel, self.nu, nu_t_all)
+            else:
+                visc = np.zeros((n, 2))
+            if c.artificial_viscosity > 0:
+                visc += artificial_viscosity(s.x_all, s.v_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n, self.h,
+                                             self.kernel, c.artificial_viscosity, 10.0 * 0.5 * c.fast_speed)
+            s.v_star = o.v.copy()
+            s.v_star[s.fluid] += dt * (self.g + visc[s.fluid])
+            for sel, _, vel in s.slide_moves:
+                s.v_star[sel] = vel
+            s.x_star = o.x + dt * s.v_star
+            for sel, disp, _ in s.slide_moves:
+                s.x_star[sel] = o.x[sel] + disp  # rigid: exactly the slide's displacement
 
-        # 4. refresh predicted fields; neighbours at r*
+    def _geometry_at_r_star(self, s):
+        """4-5. Halo refresh of r*, u*; neighbours, density rho*, free surface and kernel
+        correction at r*; the PETSc numbering of the fluid rows."""
+        o, c, T = self.owned, self.case, self.timers
+        n, rho0 = o.n_local, self.rho0
         with T("communication"):
-            hxs, hvs = halo.exchange([x_star, v_star])
-        xs_all = np.concatenate([x_star, hxs])
-        vs_all = np.concatenate([v_star, hvs])
+            hxs, hvs = s.halo.exchange([s.x_star, s.v_star])
+        s.xs_all = np.concatenate([s.x_star, hxs])
+        s.vs_all = np.concatenate([s.v_star, hvs])
         with T("neighbours"):
-            ptr, idx = build_neighbour_lists(xs_all, n, n_all, self.radius)
-
-        # 5. density, free surface, correction matrices at r*
+            s.ptr, s.idx = build_neighbour_lists(s.xs_all, n, s.n_all, self.radius)
         with T("density"):
-            rho_fluid_star, div_r, fs, L, normal = density_geometry(xs_all, m_all, kind_all, ptr, idx, n, h,
-                                                                     kern, rho0, c.free_surface_threshold)
-            rho = rho_fluid_star + rho_wall_n
-            rho[~fluid] = rho0
+            rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight = density_geometry(
+                s.xs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, self.h, self.kernel, rho0, c.free_surface_threshold,
+                c.surface_transition)
+            s.rho = rho_fluid_star + s.rho_wall_n
+            s.rho[~s.fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
-            p_surf = surface_pressure(normal, self.g, fs, o.kind, n, rho0, depth)
-            n_rows = int(fluid.sum())
-            row_start = self.comm.exscan(n_rows) or 0
+            p_surf = surface_pressure(s.normal, self.g, s.fs, s.weight, o.kind, n, rho0, depth)
+            s.n_rows = int(s.fluid.sum())
+            row_start = self.comm.exscan(s.n_rows) or 0
             col = np.full(n, -1, dtype=np.int64)
-            col[fluid] = row_start + np.arange(n_rows, dtype=np.int64)
+            col[s.fluid] = row_start + np.arange(s.n_rows, dtype=np.int64)
         with T("communication"):
-            hfs, hcol, hps = halo.exchange([fs, col, p_surf])
-        fs_all = np.concatenate([fs, hfs])
-        near_surface = near_free_surface(kind_all, fs_all, ptr, idx, n)
+            hfs, hcol, hps = s.halo.exchange([s.fs, col, p_surf])
+        s.fs_all = np.concatenate([s.fs, hfs])
+        s.col_all = np.concatenate([col, hcol])
+        s.p_surf_all = np.concatenate([p_surf, hps])
+        s.near_surface = near_free_surface(s.kind_all, s.fs_all, s.ptr, s.idx, n)
 
-        # 6. PPE
+    def density_relaxation_alpha(self, dt):
+        """Fraction of a density error the blend source removes in a step of ``dt``.
+
+        ``time_scale`` (default): ``min(dt / tau, blend_alpha)`` with the fixed time
+        ``tau = solver.density_relaxation_time_factor * sqrt(h / |g|)``: an error eps is removed
+        at the rate 1/tau, with a velocity of about eps h / tau whatever the step. ``per_step``:
+        ``blend_alpha`` every step, whose velocity eps h alpha / dt grows as the step shrinks (the
+        Heinrich splash at 1 cm got worse with a shorter step). ``none``: 0.
+        """
+        c = self.case
+        if c.density_relaxation == "none":
+            return 0.0
+        if c.density_relaxation == "per_step":
+            return c.blend_alpha
+        tau = c.density_relaxation_time_factor * math.sqrt(self.h / float(np.linalg.norm(self.g)))
+        return min(dt / tau, c.blend_alpha)
+
+    def _solve_pressure(self, s, reordered):
+        """6. PPE rows of the owned fluid particles -> one PETSc solve for p^{n+1}."""
+        o, c, T = self.owned, self.case, self.timers
+        n, dt, rho0 = o.n_local, s.dt, self.rho0
         with T("ppe_assembly"):
-            div_u = velocity_divergence(xs_all, vs_all, m_all, rho_c, kind_all, ptr, idx, n, h, kern) \
-                if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(rho, rho_n, div_u, div_r, kind_all, near_surface, n, rho0, dt,
-                                     SOURCE_IDS[c.ppe_source],
-                                     c.blend_alpha)
+            div_u = velocity_divergence(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n, self.h,
+                                        self.kernel) if c.ppe_source != "density_invariant" else np.zeros(n)
+            neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
+                                     SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
             indptr, cols, vals, rhs = assemble_ppe(
-                xs_all, m_all, rho_c, kind_all, fs_all,
-                np.concatenate([col, hcol]), np.concatenate([p_surf, hps]), neg_src, g_minus_a, vs_all, nw_all, dt,
-                rho0 * (self.g - o.acc), ptr, idx, n, h, kern, rho0)
+                s.xs_all, s.m_all, s.rho_c, s.kind_all, s.fs_all, s.col_all, s.p_surf_all, neg_src, s.g_minus_a,
+                s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, self.h, self.kernel,
+                rho0)
         with T("ppe_solve"):
-            p_fluid, its, reason = self.solver.solve(n_rows, indptr, cols, vals, rhs, o.p[fluid],
+            p_fluid, its, reason = self.solver.solve(s.n_rows, indptr, cols, vals, rhs, o.p[s.fluid],
                                                      same_ordering=not reordered)
-            p = np.zeros(n)
+            s.p = np.zeros(n)
             # no tension: gauge pressure below 0 would pull particles together (tensile
             # instability); an impact that rebounds made -14 kPa pockets and blew up without this
-            p[fluid] = np.maximum(p_fluid, 0.0) if c.clamp_negative_pressure else p_fluid
+            if c.clamp_negative_pressure:
+                self.clamped += int(np.sum(p_fluid < 0.0))
+                p_fluid = np.maximum(p_fluid, 0.0)
+            s.p[s.fluid] = p_fluid
         self.ppe_iterations.append(its)
         if reason < 0:
             raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
                              f"at step {self.step_count + 1}, t = {self.t + dt:.6g} s")
 
-        # 7. corrector
+    def _correct(self, s):
+        """7. u^{n+1} = u* - dt grad p / rho0, r^{n+1} = r^n + dt (u^{n+1} + u^n)/2; boundary
+        pressures and the fluid force on each slide."""
+        o, c, T = self.owned, self.case, self.timers
+        n, dt, rho0 = o.n_local, s.dt, self.rho0
         with T("communication"):
-            (hp,) = halo.exchange([p])
-        p_all = np.concatenate([p, hp])
+            (hp,) = s.halo.exchange([s.p])
+        s.p_all = np.concatenate([s.p, hp])
         with T("corrector"):
-            gp = pressure_gradient(xs_all, m_all, rho_c, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, L, ptr, idx, n, h, kern,
-                                   rho0, GRADIENT_IDS[c.pressure_gradient], near_surface, self.dx)
-            v_new = v_star.copy()
-            v_new[fluid] -= dt * gp[fluid] / rho0
-            x_new = o.x.copy()
-            x_new[fluid] += 0.5 * dt * (v_new[fluid] + o.v[fluid])
-            p = boundary_pressure(xs_all, p_all, kind_all, g_minus_a, vs_all, nw_all, dt, ptr, idx, n, h, kern, rho0)
-            for sel, _, _ in slide_moves:
-                x_new[sel] = x_star[sel]
-                v_new[sel] = v_star[sel]
+            gp = pressure_gradient(s.xs_all, s.m_all, s.rho_c, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all,
+                                   dt, s.L, s.ptr, s.idx, n, self.h, self.kernel, rho0,
+                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx)
+            s.v_new = s.v_star.copy()
+            s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
+            s.x_new = o.x.copy()
+            s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
+            s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
+                                    n, self.h, self.kernel, rho0)
+            for sel, _, _ in s.slide_moves:
+                s.x_new[sel] = s.x_star[sel]
+                s.v_new[sel] = s.v_star[sel]
         if self.slides:
             with T("slide"):
                 lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
                 for k, motion in enumerate(self.slides):
-                    f = body_pressure_force(motion, xs_all, p_all, vs_all, kind_all, self, dt, lo, hi)
+                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi)
                     self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
-        # 8. shifting
-        with T("shifting"):
-            if c.shifting_coefficient > 0:
-                dr = shifting_displacement(xs_all, v_new,
-                                           m_all, kind_all, near_surface, normal, ptr, idx, n, h, kern, rho0,
-                                           self.dx, dt, c.shifting_coefficient, c.shifting_max_fraction)
-                grad_u = velocity_gradient(xs_all, vs_all, m_all, rho_c, L, ptr, idx, n, h, kern)
-                x_new += dr
-                v_new += np.einsum("iab,ib->ia", grad_u, dr)
+    def _shift(self, s):
+        """8. Fickian shifting of r^{n+1}, with a Taylor correction of u^{n+1}."""
+        c = self.case
+        if c.shifting_coefficient <= 0:
+            return
+        n = self.owned.n_local
+        with self.timers("shifting"):
+            dr = shifting_displacement(s.xs_all, s.v_new, s.m_all, s.kind_all, s.near_surface, s.normal, s.ptr, s.idx,
+                                       n, self.h, self.kernel, self.rho0, self.dx, s.dt, c.shifting_coefficient,
+                                       c.shifting_max_fraction)
+            grad_u = velocity_gradient(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.L, s.ptr, s.idx, n, self.h,
+                                       self.kernel)
+            s.x_new += dr
+            s.v_new += np.einsum("iab,ib->ia", grad_u, dr)
 
-        near_wall = fluid & (rho_wall_n > 0)  # a boundary particle within 2h at r^n
-        if near_wall.any():
-            # no water behind a wall line (see geometry.push_out_of_walls): counted in summary.json
-            xn, vn, moved = geometry.push_out_of_walls(x_new[near_wall], v_new[near_wall], c.walls,
-                                                       0.25 * self.dx, 0.25 * self.dx)
-            x_new[near_wall], v_new[near_wall] = xn, vn
-            self.pushed_out += int(moved.sum())
-        for k, motion in enumerate(self.slides):
-            # no water inside a slide (see geometry.push_out_of_polygon): counted in summary.json
-            st = motion.state
-            poly = motion.polygon + st.s * motion.t_hat
-            lo, hi = poly.min(axis=0), poly.max(axis=0)
-            near = fluid & np.all((x_new >= lo) & (x_new <= hi), axis=1)
-            if near.any():
-                xn, vn, moved = geometry.push_out_of_polygon(x_new[near], v_new[near], poly, st.v * motion.t_hat,
-                                                             0.5 * self.dx)
-                x_new[near], v_new[near] = xn, vn
-                self.pushed_out += int(moved.sum())
-        if c.max_speed_m_s > 0:
-            # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is slowed
-            # to it (counted in summary.json as speed_limited_particle_steps)
-            speed = np.hypot(v_new[:, 0], v_new[:, 1])
-            fast = fluid & (speed > c.max_speed_m_s)
-            if fast.any():
-                v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
-                self.speed_limited += int(fast.sum())
-        acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
-        o.replace([x_new, v_new, acc, o.m, p, rho, o.kind, o.gid, fs, o.nw, o.body])
-        self.t += dt
+    def _detect_and_guard(self, s):
+        """9. Detectors, always on: fluid behind a wall line or inside a slide (``wall_crossings``)
+        and fluid faster than ``case.fast_speed`` (``fast_particle_steps``). The safety valves
+        (``solver.push_out``, ``solver.max_speed_m_s``), off unless a case asks, act on what the
+        detectors find; every action is counted in summary.json."""
+        c = self.case
+        with self.timers("detectors"):
+            near_wall = s.fluid & (s.rho_wall_n > 0)  # a boundary particle within 2h at r^n
+            if near_wall.any():
+                d = geometry.signed_wall_distance(s.x_new[near_wall], c.walls)
+                self.wall_crossings += int(np.sum(d < 0.0))
+                if c.push_out:
+                    # no water more than dx/4 behind a wall line (see geometry.push_out_of_walls)
+                    xn, vn, moved = geometry.push_out_of_walls(s.x_new[near_wall], s.v_new[near_wall], c.walls,
+                                                               0.25 * self.dx, 0.25 * self.dx)
+                    s.x_new[near_wall], s.v_new[near_wall] = xn, vn
+                    self.pushed_out += int(moved.sum())
+            for motion in self.slides:
+                st = motion.state
+                poly = motion.polygon + st.s * motion.t_hat
+                lo, hi = poly.min(axis=0), poly.max(axis=0)
+                near = s.fluid & np.all((s.x_new >= lo) & (s.x_new <= hi), axis=1)
+                if not near.any():
+                    continue
+                self.wall_crossings += int(np.sum(geometry._inside_polygon(s.x_new[near], poly)))
+                if c.push_out:
+                    # no water inside a slide (see geometry.push_out_of_polygon)
+                    xn, vn, moved = geometry.push_out_of_polygon(s.x_new[near], s.v_new[near], poly,
+                                                                 st.v * motion.t_hat, 0.5 * self.dx)
+                    s.x_new[near], s.v_new[near] = xn, vn
+                    self.pushed_out += int(moved.sum())
+            speed = np.hypot(s.v_new[:, 0], s.v_new[:, 1])
+            self.fast_steps += int(np.sum(s.fluid & (speed > c.fast_speed)))
+            if c.max_speed_m_s > 0:
+                # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is
+                # slowed to it (counted in summary.json as speed_limited_particle_steps)
+                fast = s.fluid & (speed > c.max_speed_m_s)
+                if fast.any():
+                    s.v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
+                    self.speed_limited += int(fast.sum())
+
+    def _commit(self, s):
+        """10. The new state becomes the owned state; the clock moves on."""
+        o = self.owned
+        acc = np.where(s.fluid[:, None], (s.v_new - o.v) / s.dt, o.acc)
+        o.replace([s.x_new, s.v_new, acc, o.m, s.p, s.rho, o.kind, o.gid, s.fs, o.nw, o.body])
+        self.t += s.dt
         self.step_count += 1
-        self._check_health()
 
     # ---------------------------------------------------------------------------------------
     def _check_health(self):
@@ -542,12 +637,13 @@ class Simulation:
         return dt
 
     # ---------------------------------------------------------------------------------------
-    def with_halo(self):
-        """Positions, masses and kinds of the owned particles and a 2h halo (for diagnostics)."""
+    def with_halo(self, extra=()):
+        """Positions, masses and kinds (and the owned arrays ``extra``) of the owned particles
+        and a 2h halo (for diagnostics)."""
         o = self.owned
         halo = Halo(self.comm, self.cuts, o.x, 2.0 * self.h)
-        hx, hm, hk = halo.exchange([o.x, o.m, o.kind])
-        return np.concatenate([o.x, hx]), np.concatenate([o.m, hm]), np.concatenate([o.kind, hk])
+        fields = [o.x, o.m, o.kind, *extra]
+        return [np.concatenate([f, hf]) for f, hf in zip(fields, halo.exchange(fields))]
 
     def fluid_volume(self):
         """Fluid volume (m^2 per unit width): the area where the fluid indicator is at least 1/2,

@@ -57,3 +57,22 @@ def test_conservation(tank):
     assert np.array_equal(s["gid"], e["gid"]) and np.array_equal(s["kind"], e["kind"])
     assert sim.total_mass() == pytest.approx(tank["mass0"], rel=1e-14)
     assert abs(sim.fluid_volume() / tank["vol0"] - 1) < 0.005
+
+
+def test_wall_probes_read_the_hydrostatic_pressure(tank):
+    """Probes on the tank's right wall (and one on the floor) read rho0 g (H - y): the kernel
+    average carries each particle's pressure to the wall point along g (isph_mpi.monitors).
+    Within 1 % of rho0 g H; a probe above the water reads 0."""
+    from isph_mpi.case import Probe
+    from isph_mpi.monitors import Monitors
+
+    sim = tank["sim"]
+    depths = [0.9, 0.5, 0.1]
+    sim.case.probes = tuple(Probe(f"p{k}", (1.0, H - d)) for k, d in enumerate(depths)) + (
+        Probe("floor", (0.5, 0.0)), Probe("air", (1.0, 1.2)))
+    p = Monitors(sim, None).probes()
+    exact = [RHO0 * G * d for d in depths] + [RHO0 * G * H, 0.0]
+    err = np.abs(p - exact)
+    print("probes", np.round(p, 1), "exact", exact)
+    assert np.all(err < 0.01 * RHO0 * G * H), err
+    assert p[-1] == 0.0

@@ -24,10 +24,19 @@ DIV_R_SURE = 1.2
 
 
 @nb.njit(cache=True)
-def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_threshold):
-    """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2)`` for owned
-    particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the wall part
-    is taken at r^n by the caller, see :func:`density_split`)."""
+def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_threshold, transition):
+    """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2), weight (n,)``
+    for owned particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the
+    wall part is taken at r^n by the caller, see :func:`density_split`).
+
+    ``weight`` is the surface transition of Skillen et al. (2013, Comput. Methods Appl. Mech.
+    Eng. 265): 1 inside the water; for a fluid particle that is not free surface, away from
+    walls, with ``fs_threshold <= div r < fs_threshold + transition``, the ramp
+    ``(1 - cos(pi (div r - fs_threshold) / transition)) / 2``, which the PPE uses to blend the
+    row towards the surface pressure (:func:`isph_mpi.physics.ppe.assemble_ppe`), so that a
+    particle's pressure does not jump when it crosses the threshold. ``transition = 0``: none.
+    """
+    weight = np.ones(n_local)
     rho = np.empty(n_local)
     div_r = np.empty(n_local)
     fs = np.zeros(n_local, dtype=np.int8)
@@ -111,7 +120,9 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
                     break
             if empty:
                 fs[i] = 1
-    return rho, div_r, fs, L, normal
+        if kind[i] == 0 and fs[i] == 0 and n_bound == 0 and transition > 0.0 and d < fs_threshold + transition:
+            weight[i] = 0.5 * (1.0 - np.cos(np.pi * max(d - fs_threshold, 0.0) / transition))
+    return rho, div_r, fs, L, normal, weight
 
 
 @nb.njit(cache=True)

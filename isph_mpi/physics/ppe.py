@@ -119,7 +119,7 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -137,6 +137,11 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     dt : time step (s).
     grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
         first-moment correction of the Laplacian (see the module docstring).
+    weight : (n_local,) surface transition weight in (0, 1] (1: a full row). A row with
+        ``weight w < 1`` gets the penalty ``k = D (1/w - 1)`` (D its diagonal) on its diagonal and
+        ``k p_surface_i`` on its right-hand side, which pulls its pressure towards the surface
+        pressure: the Skillen et al. (2013) transition, applied as a diagonal term rather than
+        by scaling the row, so that the matrix stays symmetric positive definite.
 
     Returns
     -------
@@ -198,6 +203,10 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                 vals[nnz] = -b
                 nnz += 1
         rhs[row] = r + mx * grad_p_lag[i, 0] + my * grad_p_lag[i, 1]
+        if weight[i] < 1.0:
+            k_pen = vals[diag] * (1.0 / max(weight[i], 1e-3) - 1.0)
+            vals[diag] += k_pen
+            rhs[row] += k_pen * p_surface[i]
         # A fluid pocket cut off from the free surface (water trapped under a slide) has no
         # Dirichlet row and a singular block; a relative diagonal shift of 1e-6 (an artificial
         # compressibility far below anything the flow feels) keeps the matrix definite.
@@ -242,7 +251,7 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
 
 
 @nb.njit(cache=True)
-def surface_pressure(normal, gravity, fs, kind, n_local, rho0, depth):
+def surface_pressure(normal, gravity, fs, weight, kind, n_local, rho0, depth):
     """Dirichlet pressure of free-surface particles.
 
     A free-surface particle sits about ``depth = dx/2`` below the kinematic surface, so under an
@@ -250,12 +259,13 @@ def surface_pressure(normal, gravity, fs, kind, n_local, rho0, depth):
     vertical face or a lower surface (an overturning jet) it carries 0. In between the weight
     ``clip(-2 n.g/|g|, 0, 1)`` ramps continuously (so that round-off in the normal cannot flip it),
     full from 30 deg of tilt on, because the normal's tilt is unreliable where the surface meets a
-    wall. With ``depth = 0`` this is the classic ``p = 0``.
+    wall. With ``depth = 0`` this is the classic ``p = 0``. Rows in the surface transition
+    (``weight < 1``) get the same value, the pressure their penalty pulls towards.
     """
     out = np.zeros(n_local)
     g = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2)
     for i in range(n_local):
-        if kind[i] == 0 and fs[i] == 1:
+        if kind[i] == 0 and (fs[i] == 1 or weight[i] < 1.0):
             up = -(normal[i, 0] * gravity[0] + normal[i, 1] * gravity[1]) / g
             out[i] = rho0 * g * depth * min(max(2.0 * up, 0.0), 1.0)
     return out
