@@ -1,0 +1,143 @@
+"""Dam-break wall pressure against the measurements of Buchner (2002) and Lobovsky et al. (2014).
+
+    python postprocess/dambreak_pressure.py OUTPUT_DIR [--png pressure.png]
+
+Reads ``pressure.csv`` of a run of ``runs/dambreak_buchner.toml`` or ``runs/dambreak_lobovsky.toml``
+(the experiment is chosen by the case name in ``summary.json``), scales it to
+``P = p / (rho g H)`` against ``T = t sqrt(g/H)`` (H = the water column's height), and measures
+what the experiments are known for:
+
+* Buchner, probe at 0.2 H: the first-impact plateau (the mean of P over 2.70 <= T <= 2.85,
+  around the measured 0.687 at 2.77), the impact time (P first above 0.35, half the plateau),
+  the second peak (the largest P over 5 <= T <= 7; measured 0.88 at 5.83);
+* Lobovsky, sensor p1 at z = 3 mm: the first rise (P first above 0.5; measured 2.43) and the
+  impact peak (the largest P over 2.3 <= T <= 3.2; measured 2.84 at 2.45); p3 (z = 30 mm) the
+  same way (measured 1.52 at 2.77).
+
+The same measures are applied to the digitized experimental curve, so the JSON holds both.
+Writes ``pressure.json`` and a PNG (model and experiment per probe) into the output folder.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from common import DATA, load_summary, pyplot
+
+REF = DATA / "dam_break_2d_3d_reference"
+
+# experiment -> probe column in pressure.csv -> (data file, measures); measures: name ->
+# (kind, T window or threshold, published value)
+EXPERIMENTS = {
+    "buchner": {
+        "p_02H": ("buchner_2002_pressure_2d.txt", {
+            "plateau": ("mean", (2.70, 2.85), 0.687),
+            "impact_time": ("first_above", 0.35, None),
+            "second_peak": ("max", (5.0, 7.0), 0.88),
+        }),
+    },
+    "lobovsky": {
+        "p1": ("lobovsky_2014_pressure_p1.txt", {
+            "first_rise": ("first_above", 0.5, 2.43),
+            "peak": ("max", (2.3, 3.2), 2.84),
+        }),
+        "p3": ("lobovsky_2014_pressure_p3.txt", {
+            "first_rise": ("first_above", 0.5, None),
+            "peak": ("max", (2.3, 3.2), 1.52),
+        }),
+        "p4": ("lobovsky_2014_pressure_p4.txt", {
+            "peak": ("max", (2.3, 3.2), None),
+        }),
+    },
+}
+
+
+def measure(T, P, kind, arg):
+    """One measure of a series: ``mean`` or ``max`` over a T window (max returns (value, T)),
+    ``first_above`` the first T where P exceeds a level (NaN if never)."""
+    if kind == "first_above":
+        above = np.flatnonzero(P > arg)
+        return float(T[above[0]]) if len(above) else float("nan")
+    sel = (T >= arg[0]) & (T <= arg[1])
+    if not sel.any():
+        return float("nan")
+    if kind == "mean":
+        return float(np.mean(P[sel]))
+    k = int(np.argmax(np.where(sel, P, -np.inf)))
+    return [float(P[k]), float(T[k])]
+
+
+def experiment_of(case_name):
+    for name in EXPERIMENTS:
+        if name in case_name:
+            return name
+    raise SystemExit(f"dambreak_pressure: case {case_name!r} is neither a Buchner nor a Lobovsky case; "
+                     "run runs/dambreak_buchner.toml or runs/dambreak_lobovsky.toml")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out_dir")
+    ap.add_argument("--png", default=None)
+    args = ap.parse_args()
+    out = Path(args.out_dir)
+    summary = load_summary(out)
+    case = tomllib.loads((out / "case.toml").read_text())
+    exp = experiment_of(summary["case"])
+    H = max(w["box_m"][3] - w["box_m"][2] for w in case["water"])
+    rho = case.get("fluid", {}).get("density_kg_m3", 1000.0)
+    g = float(np.hypot(*case.get("fluid", {}).get("gravity_m_s2", [0.0, -9.81])))
+    data = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, comments="#")
+    T = data["time_s"] * np.sqrt(g / H)
+    result = {"case": summary["case"], "experiment": exp, "H_m": H, "spacing_m": summary["spacing_m"],
+              "H_over_dx": H / summary["spacing_m"], "probes": {}}
+    series = {}
+    for probe, (fname, measures) in EXPERIMENTS[exp].items():
+        col = f"{probe}_Pa"
+        if col not in data.dtype.names:
+            continue
+        P = data[col] / (rho * g * H)
+        ref = np.loadtxt(REF / fname)
+        ref = ref[np.argsort(ref[:, 0], kind="stable")]
+        row = {}
+        for name, (kind, arg, published) in measures.items():
+            model = measure(T, P, kind, arg)
+            measured = measure(ref[:, 0], ref[:, 1], kind, arg)
+            entry = {"model": model, "experiment_curve": measured, "published": published}
+            value = model[0] if isinstance(model, list) else model
+            if published is not None and np.isfinite(value):
+                entry["relative_error"] = (value - published) / published if kind != "first_above" else None
+                entry["difference"] = value - published
+            row[name] = entry
+            print(f"{probe:6s} {name:12s} model {_fmt(model)}  experiment curve {_fmt(measured)}"
+                  + (f"  published {published}" if published is not None else ""))
+        result["probes"][probe] = row
+        series[probe] = (P, ref)
+    (out / "pressure.json").write_text(json.dumps(result, indent=1) + "\n")
+    plt = pyplot()
+    if plt is None:
+        return
+    png = args.png or str(out / "pressure.png")
+    fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.6 * len(series)), squeeze=False)
+    for ax, (probe, (P, ref)) in zip(axes[:, 0], series.items()):
+        ax.plot(T, P, "k-", lw=0.8, label=f"isph_mpi, H/dx = {H / summary['spacing_m']:.0f}")
+        ax.plot(ref[:, 0], ref[:, 1], "o", ms=3, mfc="none", label="experiment")
+        ax.set_ylabel(f"{probe}: p / (rho g H)")
+        ax.set_xlim(0, min(float(T.max()), 8.0))
+        ax.legend(loc="upper left", fontsize=8)
+    axes[-1, 0].set_xlabel("t (g/H)^1/2")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    print(f"written {png}")
+
+
+def _fmt(v):
+    return f"{v[0]:.3f} at T = {v[1]:.2f}" if isinstance(v, list) else f"{v:.3f}"
+
+
+if __name__ == "__main__":
+    main()
