@@ -6,8 +6,8 @@
 
 In the ParaView GUI the same is: File > Open ``particles.pvd``, Apply, then Filters > Threshold
 on ``kind`` (0 fluid, 1 walls, 2 slide), Representation "Points" or "Point Gaussian". The
-provenance (version, git hash, case hash, ranks, PETSc options) is in the Information panel
-under Field Data.
+provenance (version, git hash, case hash, ranks, PETSc options) is in the field data: numbers,
+and text as arrays of UTF-8 byte codes, which this script prints as text.
 
 This script runs inside pvpython (Debian's ``python3-paraview``), not in the project's venv.
 """
@@ -22,10 +22,20 @@ from paraview import simple as pv
 PARTS = {"fluid": 0, "walls": 1, "slide": 2}
 
 
-def field_string(data_info, name):
-    """A string field-data array of the reader's output (first tuple), or None."""
-    arr = data_info.GetFieldData().GetAbstractArray(name)
-    return arr.GetValue(0) if arr is not None and arr.GetNumberOfTuples() else None
+def field_data(block):
+    """A dataset's field data as name -> str (UInt8 arrays of UTF-8 codes ended by 0, as
+    ``isph_mpi.io.output`` writes text) or number."""
+    fd = block.GetFieldData()
+    out = {}
+    for k in range(fd.GetNumberOfArrays()):
+        arr = fd.GetAbstractArray(k)
+        values = [arr.GetVariantValue(i).ToDouble() for i in range(arr.GetNumberOfTuples())]
+        if arr.GetDataTypeAsString() == "unsigned char":
+            out[arr.GetName()] = bytes(int(v) for v in values).rstrip(b"\0").decode("utf-8")
+        elif values:
+            out[arr.GetName()] = int(values[0]) if arr.GetDataTypeAsString() in ("long long", "long", "int") \
+                else values[0]
+    return out
 
 
 def main(argv=None):
@@ -46,9 +56,7 @@ def main(argv=None):
     # provenance from the field data of the last step
     data = sm.Fetch(reader)
     block = data.GetBlock(0) if data.IsA("vtkMultiBlockDataSet") else data
-    out["field_data"] = {block.GetFieldData().GetAbstractArray(k).GetName():
-                         block.GetFieldData().GetAbstractArray(k).GetVariantValue(0).ToString()
-                         for k in range(block.GetFieldData().GetNumberOfArrays())}
+    out["field_data"] = field_data(block)
     for name, kind in PARTS.items():
         th = pv.Threshold(registrationName=name, Input=reader, Scalars=["POINTS", "kind"])
         th.LowerThreshold = kind

@@ -8,6 +8,8 @@ a rank must never start ``mpirun`` itself.
 """
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -16,6 +18,41 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 # experimental data: a copy of ../shared/data (what the tests need) lives in tests/data
 DATA = Path(os.environ.get("ISPH_DATA", ROOT / "tests" / "data"))
+MPIRUN = shutil.which("mpirun.mpich") or shutil.which("mpirun")  # the MPICH the wheels were built with
+PVPYTHON = shutil.which("pvpython")
+needs_pvpython = pytest.mark.skipif(PVPYTHON is None, reason="pvpython not found: Debian's python3-paraview is "
+                                    "not installed (tools/setup.sh installs it unless ISPH_NO_PARAVIEW=1)")
+
+
+def run_isph(args, ranks=1, cwd=None, timeout=600):
+    """``python -m isph_mpi ARGS`` in a subprocess, under ``mpirun -n ranks`` if ranks > 1 (serial
+    tests only: a rank never starts mpirun). Returns the completed process (text output)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "isph_mpi", *map(str, args)]
+    if ranks > 1:
+        cmd = [MPIRUN, "-n", str(ranks), *cmd]
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def run_pvpython(script, args, timeout=300):
+    """``pvpython SCRIPT ARGS``: ParaView's own Python and MPI, so the project's environment is
+    kept out of it, and no X display (``--png`` makes its own). Returns the completed process."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("PYTHON", "PMI", "MPI", "HYDRA", "VIRTUAL_ENV")) and k != "DISPLAY"}
+    return subprocess.run([PVPYTHON, str(script), *map(str, args)], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def heinrich_run(tmp_path_factory):
+    """One 2-rank run of the Heinrich case at dx = 5 cm to 1.5 s, past the leading crest at the
+    second gauge, with its snapshots every 0.1 s; read by the readers', ParaView's and the
+    post-processing tests (serial session: starts mpirun)."""
+    out = tmp_path_factory.mktemp("heinrich") / "run"
+    r = run_isph([ROOT / "runs" / "heinrich1992.toml", "--out", out, "--spacing", "0.05", "--end-time", "1.5",
+                  "--quiet"], ranks=2)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
 
 
 def _world():

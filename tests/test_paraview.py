@@ -42,5 +42,5 @@ def test_pvpython_reads_the_run(tmp_path):
     fd = info["field_data"]
     prov = summary["provenance"]
     assert fd["git_hash"] == prov["git_hash"] and fd["case_sha256"] == prov["case_sha256"]
-    assert fd["n_ranks"] == "2" and "-ppe_ksp_type cg" in fd["petsc_options"]
-    assert float(fd["TimeValue"]) == pytest.approx(0.3)
+    assert fd["n_ranks"] == 2 and "-ppe_ksp_type cg" in fd["petsc_options"]
+    assert fd["TimeValue"] == pytest.approx(0.3)

@@ -59,7 +59,7 @@ def point_fields(v, p, rho, kind, gid, rank, fs):
 
 
 def vtk_field_data(prov):
-    """The run's provenance as VTK field data (shown in ParaView's Information panel)."""
+    """The run's provenance as VTK field data, name -> str or number (see :func:`_field_data_xml`)."""
     fd = {
         "isph_mpi_version": prov["isph_mpi_version"],
         "git_hash": prov["git_hash"],
@@ -74,17 +74,35 @@ def vtk_field_data(prov):
 
 
 def _field_data_xml(field_data):
-    """``<FieldData>`` for a .vtu: strings as VTK String arrays (ASCII character codes, each
-    string ended by 0, as VTK's own writer does), numbers as one-tuple arrays."""
+    """``<FieldData>`` for a .vtu: numbers as one-tuple Int64 / Float64 arrays, a string as a
+    UInt8 array of its UTF-8 bytes ended by a 0 byte (:func:`field_value` turns it back).
+
+    Why numbers, not VTK's String arrays: meshio, the usual Python reader, knows no String type
+    and refuses the whole file ("Illegal data type 'String'"), while every reader (meshio,
+    VTK's vtkXMLUnstructuredGridReader and the .pvtu reader, ParaView) reads numeric field data.
+    So the provenance stays inside every piece, readable by all of them; the same as text is in
+    the run's ``provenance.json`` next to the ``.pvd``. ParaView's Information panel lists these
+    arrays with their byte ranges; ``postprocess/paraview_parts.py`` prints them as text."""
     rows = []
     for name, v in field_data.items():
         if isinstance(v, str):
-            codes = " ".join(str(b) for b in v.encode("utf-8")) + (" 0" if v else "0")
-            rows.append(f'      <Array type="String" Name="{name}" NumberOfTuples="1" format="ascii">{codes}</Array>')
+            codes = list(v.encode("utf-8")) + [0]
+            rows.append(f'      <DataArray type="UInt8" Name="{name}" NumberOfTuples="{len(codes)}" format="ascii">'
+                        f'{" ".join(map(str, codes))}</DataArray>')
         else:
             typ = "Int64" if isinstance(v, (int, np.integer)) else "Float64"
             rows.append(f'      <DataArray type="{typ}" Name="{name}" NumberOfTuples="1" format="ascii">{v!r}</DataArray>')
     return ("    <FieldData>\n" + "\n".join(rows) + "\n    </FieldData>\n").encode()
+
+
+def field_value(values):
+    """One field-data array as written by :func:`_field_data_xml`, as a reader returns it (a
+    sequence of numbers: meshio's numpy array, VTK's array turned into a list), back to its str
+    (UInt8 codes ended by 0) or number."""
+    a = np.asarray(values).ravel()
+    if a.dtype == np.uint8:
+        return bytes(a[:-1] if len(a) and a[-1] == 0 else a).decode("utf-8")
+    return a[0].item()
 
 
 class SnapshotWriter:
@@ -144,12 +162,16 @@ class SnapshotWriter:
 
 
 def read_piece(path):
-    """One .vtu piece with meshio, which reads no VTK String arrays: the field data (provenance,
-    read it with ParaView or :func:`read_field_data`) is cut out first."""
+    """One .vtu piece with meshio (``mesh.field_data`` holds the provenance as arrays, see
+    :func:`read_field_data`). A piece whose field data are VTK String arrays (as earlier versions
+    of this writer made them), which meshio refuses, is read without its ``<FieldData>``."""
     import re
     import tempfile
 
-    text = re.sub(rb"<FieldData>.*?</FieldData>\s*", b"", Path(path).read_bytes(), count=1, flags=re.S)
+    text = Path(path).read_bytes()
+    if b'<Array type="String"' not in text:
+        return meshio.read(path, file_format="vtu")
+    text = re.sub(rb"<FieldData>.*?</FieldData>\s*", b"", text, count=1, flags=re.S)
     with tempfile.NamedTemporaryFile(suffix=".vtu") as tmp:  # meshio reads from paths only
         tmp.write(text)
         tmp.flush()
@@ -165,10 +187,10 @@ def read_field_data(path):
     out = {}
     for m in re.finditer(rb'<(?:Data)?Array type="(\w+)" Name="([^"]+)"[^>]*>([^<]*)<', block.group(1) if block else b""):
         typ, name, body = m.group(1).decode(), m.group(2).decode(), m.group(3).split()
-        if typ == "String":
+        if typ == "String":  # pieces of earlier versions
             out[name] = bytes(int(c) for c in body[:-1]).decode("utf-8")
         else:
-            out[name] = (int if typ.startswith("Int") else float)(body[0])
+            out[name] = field_value(np.array(body, dtype={"UInt8": np.uint8, "Int64": np.int64}.get(typ, np.float64)))
     return out
 
 
