@@ -9,15 +9,23 @@ on ``kind`` (0 fluid, 1 walls, 2 slide), Representation "Points" or "Point Gauss
 provenance (version, git hash, case hash, ranks, PETSc options) is in the field data: numbers,
 and text as arrays of UTF-8 byte codes, which this script prints as text.
 
+``--png`` renders off-screen. Debian's ParaView 5.11 renders through X only (it has no EGL or
+OSMesa window), so where no X display is set (``DISPLAY``) the script starts a virtual one,
+``Xvfb`` (Debian package ``xvfb``, which ``tools/setup.sh`` installs with ParaView), for its
+own use and stops it at the end. It must do so before it imports ``paraview.simple``: the
+session that import opens asks the display what it can render once, and a render window made
+without one dies with SIGSEGV in XSync at the first render.
+
 This script runs inside pvpython (Debian's ``python3-paraview``), not in the project's venv.
 """
 import argparse
+import atexit
 import json
+import os
+import shutil
+import subprocess
 import sys
 from pathlib import Path
-
-from paraview import servermanager as sm
-from paraview import simple as pv
 
 PARTS = {"fluid": 0, "walls": 1, "slide": 2}
 
@@ -38,6 +46,60 @@ def field_data(block):
     return out
 
 
+def _display():
+    """Make sure there is an X display to render into (see the module's docstring)."""
+    if os.environ.get("DISPLAY"):
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        sys.exit("paraview_parts: --png needs an X display: DISPLAY is not set and Xvfb is not installed "
+                 "(Debian package xvfb; tools/setup.sh installs it with ParaView)")
+    r, w = os.pipe()
+    proc = subprocess.Popen([xvfb, "-displayfd", str(w), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    number = os.read(r, 32).decode().strip()  # Xvfb writes its display number once it is ready
+    os.close(r)
+    if not number:
+        sys.exit("paraview_parts: Xvfb did not start; set DISPLAY to an X display")
+    def stop():
+        proc.terminate()
+        proc.wait(timeout=10)
+
+    atexit.register(stop)
+    os.environ["DISPLAY"] = f":{number}"
+
+
+def render(png, time, bounds):
+    """The fluid coloured by speed, walls grey, slide brown, at ``time``, into ``png``."""
+    from paraview import simple as pv
+
+    view = pv.CreateRenderView(ViewSize=[1600, 600])
+    view.ViewTime = time  # before Show: the parts are drawn as they are at ``time``
+    view.InteractionMode = "2D"
+    view.OrientationAxesVisibility = 0
+    disp = pv.Show(pv.FindSource("fluid"), view)
+    disp.SetRepresentationType("Points")
+    disp.PointSize = 3
+    pv.ColorBy(disp, ("POINTS", "velocity", "Magnitude"))
+    disp.RescaleTransferFunctionToDataRange(True, False)
+    disp.SetScalarBarVisibility(view, True)
+    for name, colour in (("walls", [0.4, 0.4, 0.4]), ("slide", [0.6, 0.3, 0.1])):
+        d = pv.Show(pv.FindSource(name), view)
+        d.SetRepresentationType("Points")
+        d.PointSize = 3
+        d.AmbientColor = d.DiffuseColor = colour
+    cx, cy = 0.5 * (bounds[0] + bounds[1]), 0.5 * (bounds[2] + bounds[3])
+    view.CameraPosition = [cx, cy, 10.0]
+    view.CameraFocalPoint = [cx, cy, 0.0]
+    view.CameraViewUp = [0.0, 1.0, 0.0]
+    view.CameraParallelProjection = 1
+    view.ResetCamera()
+    width, height = view.ViewSize
+    view.CameraParallelScale = 0.55 * max(bounds[3] - bounds[2], (bounds[1] - bounds[0]) * height / width)
+    pv.SaveScreenshot(png, view)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a run's output folder (with particles.pvd)")
@@ -47,16 +109,24 @@ def main(argv=None):
     pvd = Path(args.run) / "particles.pvd"
     if not pvd.is_file():
         sys.exit(f"paraview_parts: {pvd} not found; give a run's output folder")
+    if args.png:
+        _display()
+    from paraview import servermanager as sm
+    from paraview import simple as pv
+
     reader = pv.PVDReader(FileName=str(pvd))
     times = list(reader.TimestepValues) if hasattr(reader.TimestepValues, "__len__") else [reader.TimestepValues]
     reader.UpdatePipeline(times[-1])
+    info = reader.GetDataInformation()
     out = {"n_steps": len(times), "times": times,
            "point_arrays": sorted(reader.PointData.keys()),
-           "n_points": reader.GetDataInformation().GetNumberOfPoints(), "parts": {}}
-    # provenance from the field data of the last step
+           "n_points": info.GetNumberOfPoints(), "parts": {}}
+    # provenance from the field data of the last step: rank 0's piece, the first leaf of the
+    # blocks (one per part, each holding its piece)
     data = sm.Fetch(reader)
-    block = data.GetBlock(0) if data.IsA("vtkMultiBlockDataSet") else data
-    out["field_data"] = field_data(block)
+    while data.IsA("vtkMultiBlockDataSet"):
+        data = data.GetBlock(0)
+    out["field_data"] = field_data(data)
     for name, kind in PARTS.items():
         th = pv.Threshold(registrationName=name, Input=reader, Scalars=["POINTS", "kind"])
         th.LowerThreshold = kind
@@ -64,18 +134,8 @@ def main(argv=None):
         th.UpdatePipeline(times[-1])
         out["parts"][name] = th.GetDataInformation().GetNumberOfPoints()
     if args.png:
-        view = pv.CreateRenderView(ViewSize=[1600, 600])
-        fluid = pv.FindSource("fluid")
-        disp = pv.Show(fluid, view)
-        disp.SetRepresentationType("Points")
-        pv.ColorBy(disp, ("POINTS", "velocity", "Magnitude"))
-        pv.Show(pv.FindSource("walls"), view).DiffuseColor = [0.4, 0.4, 0.4]
-        pv.Show(pv.FindSource("slide"), view).DiffuseColor = [0.6, 0.3, 0.1]
-        view.CameraPosition = [3.5, 0.5, 10]
-        view.CameraFocalPoint = [3.5, 0.5, 0]
-        view.ResetCamera()
-        view.ViewTime = times[-1]
-        pv.SaveScreenshot(args.png, view)
+        render(args.png, times[-1], info.GetBounds())
+        out["png"] = str(args.png)
     if args.json:
         print(json.dumps(out))
     else:
@@ -84,6 +144,8 @@ def main(argv=None):
         print("  parts at the last step:", ", ".join(f"{k} {v}" for k, v in out["parts"].items()))
         for k, v in out["field_data"].items():
             print(f"  {k}: {v}")
+        if args.png:
+            print(f"  picture of t = {times[-1]:g} s: {args.png}")
 
 
 if __name__ == "__main__":

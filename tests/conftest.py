@@ -43,6 +43,15 @@ def run_pvpython(script, args, timeout=300):
                           timeout=timeout)
 
 
+def run_script(script, args, timeout=300):
+    """``postprocess/SCRIPT ARGS``, with pvpython for paraview_parts.py, else with this Python."""
+    path = ROOT / "postprocess" / script
+    if script == "paraview_parts.py":
+        return run_pvpython(path, args, timeout)
+    return subprocess.run([sys.executable, str(path), *map(str, args)], env=dict(os.environ, MPLBACKEND="Agg"),
+                          capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.fixture(scope="session")
 def heinrich_run(tmp_path_factory):
     """One 2-rank run of the Heinrich case at dx = 5 cm to 1.5 s, past the leading crest at the

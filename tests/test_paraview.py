@@ -1,39 +1,44 @@
 """ParaView's own reader opens a 2-rank run: the .pvd is one time series with the right number of
-steps, points and point arrays, fluid / walls / slide separate by ``kind``, and the provenance
-in the field data (serial session: starts mpirun and pvpython)."""
+steps, points and point arrays, fluid / walls / slide separate by ``kind``, the provenance in
+the field data, and ``--png`` renders the last step off-screen (serial session: starts mpirun
+and pvpython)."""
 import json
-import os
-import shutil
-import subprocess
-import sys
 
+import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, needs_pvpython, run_script
+from isph_mpi.case import load_case
 from test_output import FIELDS
 
-PVPYTHON = shutil.which("pvpython")
-MPIRUN = shutil.which("mpirun.mpich") or shutil.which("mpirun")
+
+def check_png(path, size=None):
+    """``path`` is a PNG (signature, header) that shows something: returns its pixels (h, w, c)."""
+    import matplotlib.image
+
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR", path
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if size:
+        assert (width, height) == tuple(size)
+    img = matplotlib.image.imread(path)
+    assert img.shape[:2] == (height, width)
+    rgb = np.round(img[..., :3] * 255).astype(int).reshape(-1, 3)
+    assert len(np.unique(rgb, axis=0)) > 20, f"{path}: (almost) one colour"
+    return img
 
 
 @pytest.mark.serial
-@pytest.mark.skipif(PVPYTHON is None, reason="pvpython not found: Debian's python3-paraview is not installed "
-                    "(tools/setup.sh installs it unless ISPH_NO_PARAVIEW=1)")
-def test_pvpython_reads_the_run(tmp_path):
-    out = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    r = subprocess.run([MPIRUN, "-n", "2", sys.executable, "-m", "isph_mpi", str(ROOT / "runs" / "heinrich1992.toml"),
-                        "--out", str(out), "--spacing", "0.05", "--end-time", "0.3", "--quiet"],
-                       env=env, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
+@needs_pvpython
+def test_pvpython_reads_the_run_and_draws_it(heinrich_run, tmp_path):
+    out = heinrich_run
     summary = json.loads((out / "summary.json").read_text())
-    # pvpython is its own Python with its own MPI: keep the project's environment out of it
-    pv_env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "PMI", "MPI", "HYDRA", "VIRTUAL_ENV"))}
-    r = subprocess.run([PVPYTHON, str(ROOT / "postprocess" / "paraview_parts.py"), str(out), "--json"],
-                       env=pv_env, capture_output=True, text=True, timeout=300)
+    png = tmp_path / "parts.png"
+    r = run_script("paraview_parts.py", [out, "--json", "--png", png])
     assert r.returncode == 0, r.stderr[-3000:]
     info = json.loads(r.stdout.strip().splitlines()[-1])
-    assert info["n_steps"] == 4 and info["times"] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    case = load_case(ROOT / "runs" / "heinrich1992.toml").with_overrides(end_s=summary["t_end"])
+    assert info["times"] == pytest.approx(case.snapshot_times())
     assert set(info["point_arrays"]) == FIELDS
     assert info["n_points"] == summary["n_particles"]
     parts = info["parts"]
@@ -43,4 +48,9 @@ def test_pvpython_reads_the_run(tmp_path):
     prov = summary["provenance"]
     assert fd["git_hash"] == prov["git_hash"] and fd["case_sha256"] == prov["case_sha256"]
     assert fd["n_ranks"] == 2 and "-ppe_ksp_type cg" in fd["petsc_options"]
-    assert fd["TimeValue"] == pytest.approx(0.3)
+    assert fd["TimeValue"] == pytest.approx(summary["t_end"])
+    img = check_png(png, size=(1600, 600))
+    # the fluid is drawn in the colour map (blue to red), the walls grey, on ParaView's background
+    rgb = img[..., :3].reshape(-1, 3)
+    coloured = np.abs(rgb[:, 2] - rgb[:, 0]) > 0.25
+    assert coloured.sum() > 2000, coloured.sum()

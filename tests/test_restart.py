@@ -8,6 +8,7 @@
 """
 import json
 import shutil
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -74,9 +75,13 @@ def test_restart_on_one_rank_agrees_to_solver_tolerance(runs):
         g2 = np.loadtxt(base / "straight" / "gauges.csv", delimiter=",", comments="#", skiprows=2)
         assert g1.shape == g2.shape
         err += (float(np.nanmax(np.abs(g1 - g2))),)
-    err = comm.bcast(err, root=0)
+        # the .pvd lists each step's pieces: those of the steps before the restart, then one
+        listed = [folder / d.attrib["file"] for d in ET.parse(folder / "particles.pvd").getroot().iter("DataSet")]
+        pieces = (all(f.is_file() for f in listed), sorted({f.stem[-5:] for f in listed}), listed[-1].stem[-5:])
+    err, pieces = comm.bcast((err, pieces if comm.rank == 0 else None), root=0)
     print(f"1-rank restart vs 2-rank run: |dx| {err[0]:.2e} m, |dp| {err[1]:.2e} Pa, gauges {err[2]:.2e} m")
     assert err[0] < 1e-7 and err[1] < 1.0 and err[2] < 1e-5
+    assert pieces == (True, [f"r{r:04d}" for r in range(comm.size)], "r0000")
 
 
 def test_checkpoints_kept_and_incomplete_ignored(runs):

@@ -26,11 +26,13 @@ if [[ -f "$STAMP" && "$STAMP" -nt "$ROOT/pyproject.toml" && "$STAMP" -nt "$ROOT/
 fi
 
 # 1. system packages ---------------------------------------------------------------------
-# ParaView (paraview + python3-paraview: pvpython, about 450 MB, 1-2 minutes) is for the test
-# that opens a run with ParaView's own reader; ISPH_NO_PARAVIEW=1 leaves it out (that test skips).
+# ParaView (paraview + python3-paraview: pvpython, about 450 MB, 1-2 minutes) is for the tests
+# that open a run with ParaView's own reader; ISPH_NO_PARAVIEW=1 leaves it out (those tests skip).
+# Xvfb is the X display that postprocess/paraview_parts.py --png renders into where there is
+# none: Debian's ParaView renders through X only.
 missing=()
 wanted=(liblapack-dev mpich libmpich-dev pkg-config)
-[[ -z "${ISPH_NO_PARAVIEW:-}" ]] && wanted+=(paraview python3-paraview)
+[[ -z "${ISPH_NO_PARAVIEW:-}" ]] && wanted+=(paraview python3-paraview xvfb)
 for pkg in "${wanted[@]}"; do
     dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
 done
@@ -83,9 +85,9 @@ fi
 
 # 4. the package -------------------------------------------------------------------------
 if [[ -f "$ROOT/pyproject.toml" ]]; then
-    log "installing isph_mpi (editable) with test extras"
+    log "installing isph_mpi (editable) with test extras (pytest, matplotlib for the plots, vtk)"
     "${PIP[@]}" install --find-links "$WHEELS" -e "$ROOT[test]"
 fi
-"$PY" -c "from petsc4py import PETSc; from mpi4py import MPI; import numba, h5py, meshio" 
+"$PY" -c "from petsc4py import PETSc; from mpi4py import MPI; import numba, h5py, meshio, matplotlib" 
 touch "$STAMP"
 log "environment ready: $VENV"

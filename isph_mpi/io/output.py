@@ -4,6 +4,17 @@ Each rank writes its own ``.vtu`` piece (meshio, binary, VTK_VERTEX cells); rank
 ``.pvtu`` that lists the pieces of one step and rewrites the ``.pvd`` time series. Files that
 are rewritten during a run (.pvd, CSV, JSON) go through a temporary file and ``os.replace``, so
 a killed run leaves files that open.
+
+The ``.pvd`` lists every step's ``.vtu`` pieces themselves, one ``part`` per rank (ParaView
+shows one block per rank), not the step's ``.pvtu``: ParaView 5.11's ``.pvtu`` reader (VTK
+9.2's vtkXMLPUnstructuredGridReader) hands its output to ``vtkUnstructuredGrid::SetCells``
+before the pieces have filled the cell-type array, and where the uninitialised memory holds
+the byte 42 (VTK_POLYHEDRON) the output gets empty polyhedron face arrays; a Threshold on
+``kind`` (vtkExtractCells) then indexes them and dies with SIGSEGV, at random from the second
+time step read on (seen in 4 to 6 of 8 runs of a time series; valgrind shows the uninitialised
+reads in SetCells). The serial ``.vtu`` reader that the ``.pvd`` uses now has no such step, and
+VTK 9.7's ``.pvtu`` reader no longer shows it; the ``.pvtu`` files stay, for readers that take
+one file per step.
 """
 from __future__ import annotations
 
@@ -119,6 +130,7 @@ class SnapshotWriter:
         self.name = name
         self.field_data = dict(field_data or {})
         self.entries = []  # (time, relative pvtu path)
+        self._pieces = {}  # relative pvtu path -> its pieces (relative to the output folder)
         if comm.Get_rank() == 0:
             self.vtk_dir.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
@@ -152,13 +164,26 @@ class SnapshotWriter:
             atomic_write_text(self.vtk_dir / f"{stem}.pvtu", pvtu)
             self.entries = [e for e in self.entries if e[0] < time - 1e-12]
             self.entries.append((time, f"vtk/{stem}.pvtu"))
+            self._pieces[f"vtk/{stem}.pvtu"] = [f"vtk/{stem}_r{r:04d}.vtu" for r in range(size)]
             self._write_pvd()
 
     def _write_pvd(self):
-        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
+        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="{r}" file="{piece}"/>'
+                         for t, f in self.entries for r, piece in enumerate(self._step_pieces(f)))
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                 f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
         atomic_write_text(self.out / f"{self.name}.pvd", text)
+
+    def _step_pieces(self, pvtu):
+        """The pieces of a step written here, or (a step from before a restart, on any number
+        of ranks) those its ``.pvtu`` lists."""
+        if pvtu not in self._pieces:
+            import xml.etree.ElementTree as ET
+
+            folder = Path(pvtu).parent
+            self._pieces[pvtu] = [str(folder / p.attrib["Source"])
+                                  for p in ET.parse(self.out / pvtu).getroot().iter("Piece")]
+        return self._pieces[pvtu]
 
 
 def read_piece(path):
@@ -210,9 +235,15 @@ def read_pvtu_points(pvtu_path):
 
 
 def read_pvd(pvd_path):
-    """List of (time, pvtu path) of a ``.pvd`` series."""
+    """List of (time, pvtu path) of a ``.pvd`` series: one entry per time, the ``.pvtu`` that
+    groups the step's pieces (the ``.pvd`` lists the pieces themselves, see the module's
+    docstring; a series written before that lists the ``.pvtu``)."""
+    import re
     import xml.etree.ElementTree as ET
 
     pvd_path = Path(pvd_path)
-    root = ET.parse(pvd_path).getroot()
-    return [(float(d.attrib["timestep"]), pvd_path.parent / d.attrib["file"]) for d in root.iter("DataSet")]
+    steps = {}
+    for d in ET.parse(pvd_path).getroot().iter("DataSet"):
+        pvtu = re.sub(r"_r\d+\.vtu$", ".pvtu", d.attrib["file"])
+        steps.setdefault(float(d.attrib["timestep"]), pvd_path.parent / pvtu)
+    return list(steps.items())
