@@ -32,6 +32,6 @@ def pyplot():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        print("matplotlib not installed: no plots (pip install matplotlib)")
+        print("matplotlib not installed: no plots (tools/setup.sh installs it; or pip install matplotlib)")
         return None
     return plt

@@ -6,13 +6,14 @@ Each RUN is an output folder (gauges.csv, summary.json). For each pair of succes
 the script prints, per gauge, the RMS difference of the elevation series (the finer series
 interpolated onto the coarser one's sample times, over 0 <= t <= t_end) and the leading crest of
 each run; the issue's acceptance is an RMS difference below 5 mm between the two finest runs at
-every gauge. Writes the table as JSON (default: convergence.json next to the finest run).
+every gauge. Writes the table as JSON (default: convergence.json next to the finest run) and,
+beside it, the gauge series of all runs, one panel per gauge (convergence.png).
 """
 import argparse
 import json
 from pathlib import Path
 
-import common  # noqa: F401  (puts the checkout on sys.path)
+from common import pyplot
 from isph_mpi.analysis import leading_waves, on_times, read_series, rms
 
 
@@ -52,7 +53,7 @@ def table(runs, t_end):
                 "crest_fine": leading_waves(g0[sel, 0], fine)["crest"],
             }
         rows.append(row)
-    return {"t_end_s": t_end, "runs": [str(r) for r in runs],
+    return {"t_end_s": t_end, "runs": [str(r) for r in runs], "dx_m": [s["spacing_m"] for _, _, s in series],
             "wall_seconds": [s["wall_seconds"] for _, _, s in series],
             "t_reached_s": [s["t_end"] for _, _, s in series], "pairs": rows}
 
@@ -75,6 +76,24 @@ def main():
     path = Path(args.json) if args.json else Path(args.runs[-1]) / "convergence.json"
     path.write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {path}")
+    plt = pyplot()
+    if plt is None:
+        return
+    series = [(read_series(Path(run) / "gauges.csv"), dx) for run, dx in zip(args.runs, res["dx_m"])]
+    names = series[0][0][0][1:]
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.6 * len(names)), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], names):
+        for (cols, g), dx in series:
+            ax.plot(g[:, 0], 1000 * g[:, cols.index(name)], label=f"dx = {100 * dx:g} cm")
+        ax.set_ylabel(f"{name.removesuffix('_eta_m')} eta (mm)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend()
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[-1, 0].set_xlim(0, args.t_end)
+    fig.tight_layout()
+    png = path.with_suffix(".png")
+    fig.savefig(png, dpi=100)
+    print(f"wrote {png}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,115 @@
+"""Every script in postprocess/ runs on a small run and writes its JSON and PNG files with what
+they should hold (serial session: the runs start mpirun; paraview_parts.py is in
+test_paraview.py). The runs are coarse and short, so the figures are loose: they say the
+scripts measure the right things, not how good the model is (the validation tests do)."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_isph, run_script
+from isph_mpi.case import load_case
+from test_paraview import check_png
+
+SQRT_GH = math.sqrt(9.81 * 1.0)  # the Heinrich flume is 1 m deep
+
+
+def _run(tmp_path, case, *args, ranks=2):
+    out = tmp_path / Path(case).stem
+    r = run_isph([ROOT / "runs" / case if isinstance(case, str) else case, "--out", out, "--quiet", *args],
+                 ranks=ranks)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def _script(script, *args):
+    r = run_script(script, args)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "matplotlib not installed" not in r.stdout
+    return r.stdout
+
+
+@pytest.mark.serial
+def test_heinrich_plots(heinrich_run):
+    out = heinrich_run
+    _script("heinrich_plots.py", out)
+    res = json.loads((out / "heinrich.json").read_text())
+    crests = res["crests"]
+    assert list(crests) == [f"{g.name}_eta_m" for g in load_case(ROOT / "runs" / "heinrich1992.toml").gauges]
+    g3, g4 = list(crests.values())[:2]  # x = 3 m: the leading crest passes at about 1 s, 4-7 cm high
+    assert 0.7 < g3["t_s"] < 1.3 and 0.02 < g3["eta_m"] < 0.12
+    assert g3["t_s"] < g4["t_s"] <= 1.5 and 0 < g4["eta_m"] < g3["eta_m"]  # x = 4 m: later and lower
+    assert 0.7 < res["crest_speed_over_sqrt_gh"] < 1.2
+    assert res["crest_speed_m_s"] == pytest.approx(res["crest_speed_over_sqrt_gh"] * SQRT_GH)
+    assert res["max_runup_m"] is None or 0.0 <= res["max_runup_m"] < 0.5
+    check_png(out / "heinrich_profiles.png")
+    check_png(out / "heinrich_series.png")
+
+
+@pytest.mark.serial
+def test_convergence(heinrich_run, tmp_path):
+    coarse = _run(tmp_path, "heinrich1992.toml", "--spacing", "0.07", "--end-time", "1.5", "--no-vtk")
+    table = tmp_path / "convergence.json"
+    _script("convergence.py", coarse, heinrich_run, "--t-end", "1.5", "--json", table)
+    res = json.loads(table.read_text())
+    assert res["dx_m"] == [0.07, 0.05] and res["t_reached_s"] == [1.5, 1.5]
+    (pair,) = res["pairs"]
+    assert pair["coarse"]["dx_m"] == 0.07 and pair["fine"]["dx_m"] == 0.05
+    assert pair["fine"]["particles"] > pair["coarse"]["particles"]
+    assert len(pair["gauges"]) == 3
+    for g in pair["gauges"].values():
+        assert 0.0 < g["rms_difference_m"] < 0.02  # the same wave at two spacings, not the same numbers
+    first = next(iter(pair["gauges"].values()))["crest_fine"]
+    assert first is not None and 0.7 < first[0] < 1.3 and 0.02 < first[1] < 0.12
+    check_png(table.with_suffix(".png"))
+
+
+@pytest.mark.serial
+def test_dambreak_front(tmp_path):
+    a = 0.146
+    out = _run(tmp_path, "dambreak.toml", "--spacing", str(a / 20))
+    _script("dambreak_front.py", out)
+    rows = json.loads((out / "front.json").read_text())
+    T = np.array([r["T"] for r in rows])
+    Z = np.array([r["Z"] for r in rows])
+    assert len(rows) >= 10 and np.all(np.diff(T) > 0)
+    assert Z[0] == pytest.approx(1.0, abs=1e-9)  # the column's face at rest (last particle + dx/2)
+    assert np.all(np.diff(Z) >= -1e-9) and Z[-1] > 2.0  # the surge runs out
+    last = rows[-1]  # T = 2.9 at 0.25 s: near Martin & Moyce and the MPS front (within a coarse run's 25 %)
+    assert last["T"] == pytest.approx(0.25 * math.sqrt(2 * 9.81 / a))
+    assert abs(last["Z"] - last["mps"]) < 0.25 * last["mps"]
+    check_png(out / "front.png")
+
+
+@pytest.mark.serial
+def test_bp11_compare(tmp_path):
+    """On the flume cut at x = 1.6 m, a third of the water: no wave gets there and back to the
+    gauges (x = 0.62 and 1.13 m) by 0.3 s."""
+    t_end = 0.3  # the measured leading trough over the slide (g1): -3.9 mm at 0.30 s
+    text = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
+    for old, new in (("[1.98495, -0.35], [3.5, -0.35], [3.5, 0.2]]", "[1.6, -0.28213], [1.6, 0.2]]"),
+                     ("box_m = [0.0, 3.5, -0.35, 0.0]", "box_m = [0.0, 1.6, -0.35, 0.0]")):
+        assert old in text
+        text = text.replace(old, new)
+    case = tmp_path / "zhou_teng_short.toml"
+    case.write_text(text)
+    out = _run(tmp_path, case, "--spacing", "0.007", "--end-time", str(t_end))
+    _script("bp11_compare.py", out, "--t-end", str(t_end))
+    res = json.loads((out / "bp11.json").read_text())
+    assert res["t_range_s"] == [0.0, t_end] and set(res["gauges"]) == {"g1", "g2"}
+    g1 = res["gauges"]["g1"]
+    assert g1["units"] == "mm" and g1["max_abs_measured"] == pytest.approx(3.9, abs=0.3)
+    assert 0.0 < g1["rms"] < 1.5 and g1["rms_over_max"] == pytest.approx(g1["rms"] / g1["max_abs_measured"])
+    trough = g1["leading_trough"]
+    assert trough["measured"][1] == pytest.approx(-3.9, abs=0.3)
+    assert trough["model"] is not None and -8.0 < trough["model"][1] < -1.5  # the water over the slide drops
+    assert abs(res["gauges"]["g2"]["rms"]) < 3.0
+    piv = res["piv"]
+    assert piv["x_m"] == pytest.approx(0.915, abs=0.001) and piv["n_snapshots"] == round(t_end / 0.05) + 1
+    assert len(piv["rows"]) == 10 and {r["component"] for r in piv["rows"]} == {"u", "v"}
+    for r in piv["rows"]:  # velocities of cm/s, as measured
+        assert 0.0 < r["rms_m_s"] < 0.05 and 0.005 < r["max_abs_measured_m_s"] < 0.2
+    check_png(out / "bp11_gauges.png")
+    check_png(out / "bp11_piv.png")
