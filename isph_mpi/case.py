@@ -131,8 +131,9 @@ class Case:
                 raise CaseError(f"--spacing: {spacing_m} is not a positive length in m; give e.g. --spacing 0.01")
             c.spacing_m = float(spacing_m)
         if end_s is not None:
-            if not (end_s > c.start_s):
-                raise CaseError(f"--end-time: {end_s} s is not after the start time {c.start_s} s; give a later end time")
+            if not (end_s > c.start_s and math.isfinite(end_s)):
+                raise CaseError(f"--end-time: {end_s} s is not a finite time after the start time {c.start_s} s; "
+                                f"give a later end time, e.g. --end-time {c.end_s:g}")
             c.end_s = float(end_s)
             c.output_times_s = tuple(t for t in c.output_times_s if t <= c.end_s + 1e-12)
         _check_geometry(c)
@@ -312,16 +313,49 @@ def _number_list(where, seq, n=None):
             raise CaseError(f"{where}: {v!r} is not a finite number; give numbers in m")
         vals.append(float(v))
     if n is not None and len(vals) != n:
-        raise CaseError(f"{where}: expected {n} numbers, got {len(vals)}")
+        raise CaseError(f"{where}: expected {n} numbers, got {len(vals)}; give {n}")
     return tuple(vals)
+
+
+def _table_file(key, name, case_path):
+    """The rows of a slide's displacement table file (two or more numeric columns)."""
+    import warnings
+
+    import numpy as np
+
+    tp = Path(name)
+    if not tp.is_absolute() and case_path is not None:
+        tp = case_path.parent / tp
+    if tp.is_dir():
+        raise CaseError(f"{key}: {tp} is a folder; give the path of the displacement table file")
+    if not tp.is_file():
+        raise CaseError(f"{key}: {tp} not found; give the path of the displacement table")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty file: "input contained no data"
+            arr = np.loadtxt(tp, comments=("#", "%"), ndmin=2)
+    except (ValueError, OSError) as exc:  # UnicodeDecodeError is a ValueError
+        reason = " ".join(str(exc).split())
+        raise CaseError(f"{key}: {tp} is not a table of numbers ({reason}); give two columns, t in s and s") from None
+    if arr.size and arr.shape[1] < 2:
+        raise CaseError(f"{key}: {tp} has {arr.shape[1]} column; give two columns, t in s and s")
+    return arr[:, :2].tolist()
 
 
 def load_case(path) -> Case:
     """Read and validate a case file. Raises :class:`CaseError` with one line on any problem."""
     path = Path(path)
+    if path.is_dir():
+        raise CaseError(f"case file {path}: is a folder; give the path of a .toml file such as runs/dambreak.toml")
     if not path.is_file():
         raise CaseError(f"case file {path}: not found; give the path of a .toml file such as runs/dambreak.toml")
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"case file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                        f"{exc.start}); give a TOML text file such as runs/dambreak.toml") from None
+    except OSError as exc:
+        raise CaseError(f"case file {path}: cannot be read ({exc.strerror}); check its permissions") from None
     return parse_case(text, path)
 
 
@@ -371,22 +405,12 @@ def parse_case(text: str, path: Path | None = None) -> Case:
             raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
         table = ((), ())
         if d["motion"] == "table":
-            rows = d["table_s_m"]
+            rows, key = d["table_s_m"], f"{where}.table_s_m"
             if d["table_file"]:
-                tp = Path(d["table_file"])
-                if not tp.is_absolute() and path is not None:
-                    tp = path.parent / tp
-                if not tp.is_file():
-                    raise CaseError(f"{where}.table_file: {tp} not found; give the path of the displacement table")
-                import numpy as np
-
-                try:
-                    arr = np.loadtxt(tp, comments=("#", "%"), ndmin=2)
-                except ValueError as exc:
-                    raise CaseError(f"{where}.table_file: {tp} is not a table of numbers ({exc})") from None
-                rows = arr[:, :2].tolist()
+                rows, key = _table_file(f"{where}.table_file", d["table_file"], path), f"{where}.table_file"
             if len(rows) < 2:
                 raise CaseError(f"{where}: motion = \"table\" needs table_file or table_s_m with at least two rows")
+            rows = [_number_list(f"{key}[{i}]", r if isinstance(r, list) else [r], 2) for i, r in enumerate(rows)]
             ts = [float(r[0]) for r in rows]
             ss = [float(r[1]) * d["table_scale"] for r in rows]
             if any(b <= a for a, b in zip(ts, ts[1:])):
@@ -407,6 +431,10 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         raise CaseError(f"time.end_s: {t['end_s']} s is not after time.start_s = {t['start_s']} s; give a later end time")
     if t["dt_min_s"] >= t["dt_max_s"]:
         raise CaseError("time.dt_min_s: must be smaller than time.dt_max_s; lower dt_min_s")
+    if t["output_interval_s"] > t["end_s"] - t["start_s"]:
+        raise CaseError(f"time.output_interval_s: {t['output_interval_s']} s is longer than the run "
+                        f"({t['end_s'] - t['start_s']:g} s); give a shorter interval, or 0 for the first and last "
+                        f"snapshots only")
     out_times = _number_list("time.output_times_s", t["output_times_s"])
     for v in out_times:
         if v > t["end_s"] + 1e-12 or v < t["start_s"]:

@@ -1,12 +1,10 @@
-"""Bad input is refused before any allocation: one line naming the key, exit status 2, nothing written."""
-import os
+"""Bad input is refused before any allocation: one line naming the key and the fix, exit
+status 2, and nothing written (no output folder, an existing one untouched)."""
 import re
-import subprocess
-import sys
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_isph
 
 BASE = (ROOT / "runs" / "dambreak.toml").read_text()
 
@@ -37,6 +35,11 @@ BAD = [
     ("huge_spacing", _edit("spacing_m = 0.00365", "spacing_m = 0.5"), "particles.spacing_m"),
     ("cfl_out_of_range", _edit("cfl = 0.2", "cfl = 2.0"), "time.cfl"),
     ("wall_point_not_pair", _edit("[0.0, 0.45], [0.0, 0.0]", "[0.0, 0.45], [0.0]"), "walls[0].points_m"),
+    # a text in another encoding (a Windows editor's UTF-16)
+    ("case_not_utf8", BASE.encode("utf-16"), "not UTF-8 text"),
+    # snapshots every 0.5 s of a 0.25 s run: the first and last only (0 says so)
+    ("output_interval_longer_than_run", _edit("output_interval_s = 0.02", "output_interval_s = 0.5"),
+     "time.output_interval_s"),
 ]
 
 SLIDE_BASE = (ROOT / "runs" / "heinrich1992.toml").read_text()
@@ -47,43 +50,63 @@ def _slide_edit(old, new):
     return SLIDE_BASE.replace(old, new, 1)
 
 
+def _table(spec):
+    return _slide_edit('motion = "free"', f'motion = "table"\n{spec}')
+
+
 # the same on the Heinrich case: slide, gauges, motion table, checkpoints
 BAD += [
     ("gauge_outside_flume", _slide_edit("g5 = 5.0 }", "g5 = 9.0 }"), "gauges.x_m.g5"),
     ("spacing_too_coarse_for_slide", _slide_edit("spacing_m = 0.02", "spacing_m = 0.12"), "particles.spacing_m"),
-    ("missing_motion_table", _slide_edit('motion = "free"', 'motion = "table"\ntable_file = "no_such_motion.dat"'),
-     "table_file"),
+    ("missing_motion_table", _table('table_file = "no_such_motion.dat"'), "table_file"),
     ("slide_outside_domain", _slide_edit("polygon_m = [[1.01, -0.01]", "polygon_m = [[1.01, 5.0]"), "polygon_m"),
     ("bad_slide_fill", _slide_edit("stop_distance_m = 0.693", 'stop_distance_m = 0.693\nfill = "random"'), "fill"),
     ("checkpoint_keep_zero", _slide_edit("[gauges]", "[checkpoint]\nkeep = 0\n\n[gauges]"), "checkpoint.keep"),
+    # the case's own folder given as the table
+    ("table_file_is_a_folder", _table('table_file = "."'), "is a folder"),
+    ("table_rows_not_pairs", _table("table_s_m = [0.0, 0.1, 0.2]"), "table_s_m[0]"),
+    ("table_value_nan", _table("table_s_m = [[0.0, 0.0], [0.5, nan]]"), "table_s_m[1]"),
 ]
+# a table file beside the case file: (id, its content, the key)
+TABLES = [
+    ("table_file_one_column", "# s only\n0.0\n0.1\n0.3\n", "1 column"),
+    ("table_file_not_text", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe", "not a table of numbers"),
+]
+BAD += [(name, _table('table_file = "motion.dat"'), key, content) for name, content, key in TABLES]
 
 
-def _run(args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "isph_mpi", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=120)
+def _refused(r, key):
+    """One line on stderr naming ``key``, exit status 2, no traceback and no MPI abort."""
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr[-2000:]
+    assert lines[0].startswith("isph_mpi: error: ") and key in lines[0], lines[0]
+    assert "Traceback" not in r.stderr and "Abort" not in r.stderr + r.stdout
 
 
 @pytest.mark.serial
-@pytest.mark.parametrize("name,text,key", BAD, ids=[b[0] for b in BAD])
-def test_bad_case_refused(tmp_path, name, text, key):
+@pytest.mark.parametrize("bad", BAD, ids=[b[0] for b in BAD])
+def test_bad_case_refused(tmp_path, bad):
+    name, text, key, *table = bad
     path = tmp_path / "bad.toml"
-    path.write_text(text)
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    if table:
+        content = table[0]
+        (tmp_path / "motion.dat").write_bytes(content if isinstance(content, bytes) else content.encode())
     out = tmp_path / "out"
-    r = _run([str(path), "--out", str(out)], tmp_path)
-    assert r.returncode == 2, r.stderr
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, r.stderr  # one line, no traceback
-    assert key in lines[0], lines[0]
-    assert "Traceback" not in r.stderr
+    _refused(run_isph([path, "--out", out], cwd=tmp_path, timeout=120), key)
     assert not out.exists()
 
 
 @pytest.mark.serial
 def test_missing_case_file(tmp_path):
-    r = _run([str(tmp_path / "nope.toml")], tmp_path)
-    assert r.returncode == 2 and "not found" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    _refused(run_isph([tmp_path / "nope.toml"], cwd=tmp_path), "not found")
+
+
+@pytest.mark.serial
+def test_case_file_is_a_folder(tmp_path):
+    _refused(run_isph([tmp_path, "--out", tmp_path / "o"], cwd=tmp_path), "is a folder")
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.serial
@@ -91,13 +114,22 @@ def test_existing_output_is_not_overwritten(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "summary.json").write_text("earlier results")
-    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(out)], tmp_path)
-    assert r.returncode == 2 and "--force" in r.stderr
+    _refused(run_isph([ROOT / "runs" / "dambreak.toml", "--out", out], cwd=tmp_path), "--force")
     assert (out / "summary.json").read_text() == "earlier results"
 
 
+# command-line values: (id, arguments after the case, the key)
+BAD_ARGS = [
+    ("spacing_negative", ["--spacing", "-1"], "--spacing"),
+    ("spacing_inf", ["--spacing", "inf"], "--spacing"),
+    ("end_time_inf", ["--end-time", "inf"], "--end-time"),
+    ("end_time_nan", ["--end-time", "nan"], "--end-time"),
+]
+
+
 @pytest.mark.serial
-def test_bad_override_refused(tmp_path):
-    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(tmp_path / "o"), "--spacing", "-1"], tmp_path)
-    assert r.returncode == 2 and "--spacing" in r.stderr and len(r.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "o").exists()
+@pytest.mark.parametrize("args,key", [b[1:] for b in BAD_ARGS], ids=[b[0] for b in BAD_ARGS])
+def test_bad_argument_refused(tmp_path, args, key):
+    out = tmp_path / "o"
+    _refused(run_isph([ROOT / "runs" / "dambreak.toml", "--out", out, *args], cwd=tmp_path), key)
+    assert not out.exists()
