@@ -1,14 +1,17 @@
 """Command line: ``python -m isph_mpi CASE.toml [options] [PETSc options]``, ``check`` and ``bench``.
 
 Under ``mpirun -n N`` every rank parses the same arguments and validates the same case file, so
-a bad case ends all ranks with exit status 2 and one message (from rank 0). A run that goes
-unstable ends all ranks with exit status 3. Any other exception aborts the whole MPI job
+a bad case ends all ranks with exit status 2 and one message (from rank 0). Before anything is
+allocated or written, the run is also refused (exit 2, one line) if its estimated memory is more
+than the machine has (:mod:`isph_mpi.memory`); rank 0 checks it and tells the others. A run that
+goes unstable ends all ranks with exit status 3. Any other exception aborts the whole MPI job
 (the semantics of ``python -m mpi4py``) instead of leaving the other ranks waiting.
 """
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -17,8 +20,34 @@ EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 3
 
 
-def _run_parser():
-    p = argparse.ArgumentParser(
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage error as one line from rank 0 and exit status 2 (not a usage block
+    from every rank)."""
+
+    rank = 0
+
+    def error(self, message):
+        _fail(self.rank, EXIT_BAD_INPUT, f"{message}; see {self.prog} --help")
+
+
+def _max_memory_gb(text):
+    v = float(text)
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError(text)
+    return v
+
+
+_max_memory_gb.__name__ = "size in GB"  # argparse names the type in its message
+
+
+def _memory_option(p):
+    p.add_argument("--max-memory", type=_max_memory_gb, metavar="GB",
+                   help="refuse a run estimated to need more memory than this (default: the memory "
+                        "available on this machine, MemAvailable)")
+
+
+def _run_parser(rank=0):
+    p = _Parser(
         prog="python -m isph_mpi",
         description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
                     "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
@@ -36,6 +65,8 @@ def _run_parser():
     p.add_argument("--quiet", action="store_true",
                    help="only warnings and errors on the terminal (no progress bar or progress log)")
     p.add_argument("--no-vtk", action="store_true", help="do not write particle snapshots")
+    _memory_option(p)
+    p.rank = rank
     return p
 
 
@@ -98,7 +129,7 @@ def main(argv=None):
 
             return bench_main(argv[1:])
         if argv and argv[0] == "check":
-            return _check(argv[1:], rank)
+            return _check(argv[1:], comm, rank)
         return _run(argv, comm, rank)
     except SystemExit:
         raise
@@ -124,29 +155,60 @@ def _load(case_path, rank, spacing=None, end_time=None):
         _fail(rank, EXIT_BAD_INPUT, str(exc))
 
 
-def _check(argv, rank):
-    p = argparse.ArgumentParser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
+def _check(argv, comm, rank):
+    p = _Parser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
+    p.rank = rank
     p.add_argument("case")
     p.add_argument("--spacing", type=float)
+    _memory_option(p)
     args = p.parse_args(argv)
     case = _load(args.case, rank, spacing=args.spacing)
+    _check_memory(case, comm, args)
+    from .memory import estimate_bytes
     from .solver import FLUID, generate_particles
 
     x, kind, _, _ = generate_particles(case)
     n_f = int((kind == FLUID).sum())
     if rank == 0:
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
-              f"about {len(x) * 3.0e-3:.0f} MB per run at the measured ~3 KB per particle")
+              f"about {estimate_bytes(case, comm.Get_size()) / 1e6:.0f} MB for a run on {comm.Get_size()} "
+              f"rank{'s' if comm.Get_size() > 1 else ''} (isph_mpi.memory)")
     return 0
+
+
+def _on_rank0(comm, fn, *errors):
+    """Call ``fn()`` on rank 0 only; if it raises one of ``errors`` (one-line messages), every
+    rank ends with exit status 2 and rank 0 prints the message. Returns ``fn()``'s value on
+    rank 0 and None elsewhere."""
+    rank = comm.Get_rank()
+    value = problem = None
+    if rank == 0:
+        try:
+            value = fn()
+        except errors as exc:
+            problem = str(exc)
+    problem = comm.bcast(problem, root=0)
+    if problem:
+        _fail(rank, EXIT_BAD_INPUT, problem)
+    return value
+
+
+def _check_memory(case, comm, args):
+    """Refuse a case that needs more memory than the machine has (before anything is allocated)."""
+    from .case import CaseError
+    from .memory import available_bytes, check_memory
+
+    given = args.max_memory is not None
+    key = "--spacing" if args.spacing is not None else "particles.spacing_m"
+    _on_rank0(comm, lambda: check_memory(case, comm.Get_size(), args.max_memory * 1e9 if given else available_bytes(),
+                                         key, limit_from_option=given), CaseError)
 
 
 def _run(argv, comm, rank):
     ours, petsc_args = _split_petsc(argv)
-    try:
-        args = _run_parser().parse_args(ours)
-    except SystemExit as exc:
-        sys.exit(EXIT_BAD_INPUT if exc.code not in (0, None) else 0)
+    args = _run_parser(rank).parse_args(ours)
     case = _load(args.case, rank, spacing=args.spacing, end_time=args.end_time)
+    _check_memory(case, comm, args)
     out = Path(args.out or Path("output") / case.name)
     checkpoint = None
     if args.restart:
@@ -198,3 +260,4 @@ def _restart_point(args, case, out, rank):
         _fail(rank, EXIT_BAD_INPUT, f"--restart: {ckpt} is at t = {info['t']:g} s, the end time is {case.end_s:g} s; "
                                     f"pass --end-time to run further")
     return ckpt, run_dir
+

@@ -40,6 +40,8 @@ BAD = [
     # snapshots every 0.5 s of a 0.25 s run: the first and last only (0 says so)
     ("output_interval_longer_than_run", _edit("output_interval_s = 0.02", "output_interval_s = 0.5"),
      "time.output_interval_s"),
+    # 4e10 particles, 175 TB: refused from the geometry, before the lattice exists
+    ("spacing_too_fine_for_memory", _edit("spacing_m = 0.00365", "spacing_m = 1e-6"), "particles.spacing_m"),
 ]
 
 SLIDE_BASE = (ROOT / "runs" / "heinrich1992.toml").read_text()
@@ -122,8 +124,12 @@ def test_existing_output_is_not_overwritten(tmp_path):
 BAD_ARGS = [
     ("spacing_negative", ["--spacing", "-1"], "--spacing"),
     ("spacing_inf", ["--spacing", "inf"], "--spacing"),
+    ("spacing_too_fine_for_memory", ["--spacing", "1e-6"], "--spacing"),
     ("end_time_inf", ["--end-time", "inf"], "--end-time"),
     ("end_time_nan", ["--end-time", "nan"], "--end-time"),
+    ("end_time_not_a_number", ["--end-time", "0.1s"], "--end-time"),
+    ("max_memory_negative", ["--max-memory", "-4"], "--max-memory"),
+    ("max_memory_too_small", ["--max-memory", "0.01"], "--max-memory"),
 ]
 
 
@@ -133,3 +139,40 @@ def test_bad_argument_refused(tmp_path, args, key):
     out = tmp_path / "o"
     _refused(run_isph([ROOT / "runs" / "dambreak.toml", "--out", out, *args], cwd=tmp_path), key)
     assert not out.exists()
+
+
+@pytest.mark.serial
+def test_check_refuses_too_many_particles_before_allocating(tmp_path):
+    """``check`` estimates the count from the geometry: 4e10 particles are refused at once (the
+    lattice alone would be 600 GB), with the count and memory; --max-memory moves the limit."""
+    case = ROOT / "runs" / "dambreak.toml"
+    r = run_isph(["check", case, "--spacing", "1e-6"], cwd=tmp_path, timeout=60)
+    _refused(r, "--spacing")
+    assert re.search(r"about 4\.2\de\+10 particles", r.stderr) and "GB on 1 rank" in r.stderr
+    assert "--max-memory" in r.stderr
+    r = run_isph(["check", case, "--max-memory", "0.05"], cwd=tmp_path, timeout=60)
+    _refused(r, "particles.spacing_m")
+    assert "allowed by --max-memory" in r.stderr
+    r = run_isph(["check", case], cwd=tmp_path, timeout=60)
+    assert r.returncode == 0 and "valid" in r.stdout, r.stderr
+
+
+@pytest.mark.serial
+def test_particle_estimate_matches_the_lattice():
+    """The estimate the memory check uses, from the geometry alone, is within 1 % (fluid) and
+    10 % (boundary: corners) of the particles generated, for every case in runs/ (at twice its
+    spacing where that is allowed, to keep this quick)."""
+    from isph_mpi.case import CaseError, load_case
+    from isph_mpi.memory import estimate_particles
+    from isph_mpi.solver import FLUID, generate_particles
+
+    for path in sorted((ROOT / "runs").glob("*.toml")):
+        case = load_case(path)
+        try:
+            case = case.with_overrides(spacing_m=2 * case.spacing_m)
+        except CaseError:  # too coarse for a thin slide
+            pass
+        _, kind, _, _ = generate_particles(case)
+        n_fluid, n_boundary = estimate_particles(case)
+        assert n_fluid == pytest.approx(int((kind == FLUID).sum()), rel=0.01), path.name
+        assert n_boundary == pytest.approx(int((kind != FLUID).sum()), rel=0.1), path.name
