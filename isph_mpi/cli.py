@@ -3,15 +3,17 @@
 Under ``mpirun -n N`` every rank parses the same arguments and validates the same case file, so
 a bad case ends all ranks with exit status 2 and one message (from rank 0). Before anything is
 allocated or written, the run is also refused (exit 2, one line) if its estimated memory is more
-than the machine has (:mod:`isph_mpi.memory`); rank 0 checks it and tells the others. A run that
-goes unstable ends all ranks with exit status 3. Any other exception aborts the whole MPI job
-(the semantics of ``python -m mpi4py``) instead of leaving the other ranks waiting.
+than the machine has (:mod:`isph_mpi.memory`), if PETSc refuses its PPE options, or if the output
+folder cannot be made; rank 0 checks these and tells the others. A run that goes unstable ends
+all ranks with exit status 3. Any other exception aborts the whole MPI job (the semantics of
+``python -m mpi4py``) instead of leaving the other ranks waiting.
 """
 from __future__ import annotations
 
 import argparse
 import logging
 import math
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -213,21 +215,15 @@ def _run(argv, comm, rank):
     checkpoint = None
     if args.restart:
         checkpoint, out = _restart_point(args, case, out, rank)
-    else:
-        exists = out.exists() and any(out.iterdir())
-        if exists and not args.force:
-            _fail(rank, EXIT_BAD_INPUT, f"output folder {out} exists; pass --force to overwrite it, --out to "
-                                        f"choose another or --restart latest to continue it")
-        comm.Barrier()
-        if rank == 0:
-            if exists:
-                shutil.rmtree(out)
-            out.mkdir(parents=True, exist_ok=True)
-    comm.Barrier()
-
     import petsc4py
 
     petsc4py.init([sys.argv[0]] + petsc_args, comm=comm)
+    from .parallel.ppe_solver import OptionsError, check_options
+
+    _on_rank0(comm, lambda: check_options(case.petsc_options), OptionsError)
+    if not args.restart:
+        _on_rank0(comm, lambda: _prepare_output(out, case, args.force), OutputError)
+    comm.Barrier()
     _setup_logging(rank, args.quiet, out / "run.log")
     from .run import run_case
     from .solver import RunFailure
@@ -238,6 +234,46 @@ def _run(argv, comm, rank):
     except RunFailure as exc:
         _fail(rank, EXIT_RUN_FAILED, f"run stopped ({exc.cause}): {exc}")
     return 0
+
+
+class OutputError(ValueError):
+    """An output folder that cannot be used (``str(err)`` is one line: what and the fix)."""
+
+
+#: files by which an output folder is known as one (``--force`` removes no other folder)
+RUN_FILES = ("provenance.json", "summary.json", "run.log", "case.toml", "particles.pvd")
+
+
+def _prepare_output(out, case, force):
+    """Make the empty output folder ``out`` (rank 0), or say in one line why it cannot be.
+
+    ``--force`` removes an existing folder only if it is a run's output (it holds one of
+    :data:`RUN_FILES`) and does not hold the case file being run or the working directory."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out: {out} is a file, not a folder; give a folder name, e.g. --out output/{case.name}")
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise OutputError(f"output folder {out} exists; pass --force to overwrite it, --out to "
+                              f"choose another or --restart latest to continue it")
+        here = out.resolve()
+        inside = [p for p in (case.path, Path.cwd()) if p is not None and here in (p.resolve(), *p.resolve().parents)]
+        if inside:
+            raise OutputError(f"--out: {out} holds {inside[0]}, which --force would delete; choose another --out")
+        if not any((out / name).exists() for name in RUN_FILES):
+            raise OutputError(f"--out: {out} is not a run's output folder (it has none of {', '.join(RUN_FILES)}); "
+                              f"--force overwrites only those: choose another --out")
+        shutil.rmtree(out)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".isph_write_test{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        if created and out.is_dir():
+            shutil.rmtree(out, ignore_errors=True)
+        raise OutputError(f"--out: cannot create or write the folder {out} ({exc.strerror}); "
+                          f"choose a folder you can write, e.g. --out output/{case.name}") from None
 
 
 def _restart_point(args, case, out, rank):
@@ -256,8 +292,25 @@ def _restart_point(args, case, out, rank):
     if info["run"]["case_sha256"] != case.sha256 and not args.force:
         _fail(rank, EXIT_BAD_INPUT, f"case file {args.case} differs from the one {ckpt} was written with; "
                                     f"give the run's own {run_dir / 'case.toml'} or pass --force")
+    dx_ckpt = _checkpoint_spacing(case, info)
+    if abs(dx_ckpt - case.spacing_m) > 1e-6 * case.spacing_m:
+        _fail(rank, EXIT_BAD_INPUT, f"--spacing: {ckpt} holds particles at dx = {dx_ckpt:.6g} m, the case asks for "
+                                    f"{case.spacing_m:g} m; a restart keeps its spacing: drop --spacing or give "
+                                    f"--spacing {dx_ckpt:.6g}")
     if info["t"] >= case.end_s - 1e-12:
         _fail(rank, EXIT_BAD_INPUT, f"--restart: {ckpt} is at t = {info['t']:g} s, the end time is {case.end_s:g} s; "
                                     f"pass --end-time to run further")
     return ckpt, run_dir
 
+
+def _checkpoint_spacing(case, info):
+    """The particle spacing of a checkpoint (its marker records none), from its particle mass
+    ``rho0 / sum W`` over the lattice, which is a power of dx for a fixed h/dx."""
+    from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
+
+    def mass(dx):
+        return case.density_kg_m3 / lattice_kernel_sum(dx, case.h_factor * dx, KERNEL_IDS[case.kernel])
+
+    m = mass(case.spacing_m)
+    power = math.log2(mass(2 * case.spacing_m) / m)
+    return case.spacing_m * (info["simulation"]["particle_mass"] / m) ** (1 / power)

@@ -1,5 +1,6 @@
 """Bad input is refused before any allocation: one line naming the key and the fix, exit
 status 2, and nothing written (no output folder, an existing one untouched)."""
+import json
 import re
 
 import pytest
@@ -42,6 +43,8 @@ BAD = [
      "time.output_interval_s"),
     # 4e10 particles, 175 TB: refused from the geometry, before the lattice exists
     ("spacing_too_fine_for_memory", _edit("spacing_m = 0.00365", "spacing_m = 1e-6"), "particles.spacing_m"),
+    ("petsc_unknown_ksp_type", _edit("[solver]", '[solver]\npetsc_options = { ksp_type = "cgg" }'),
+     "solver.petsc_options.ksp_type"),
 ]
 
 SLIDE_BASE = (ROOT / "runs" / "heinrich1992.toml").read_text()
@@ -130,6 +133,8 @@ BAD_ARGS = [
     ("end_time_not_a_number", ["--end-time", "0.1s"], "--end-time"),
     ("max_memory_negative", ["--max-memory", "-4"], "--max-memory"),
     ("max_memory_too_small", ["--max-memory", "0.01"], "--max-memory"),
+    ("petsc_unknown_pc_type", ["-ppe_pc_type", "gamgg"], "-ppe_pc_type"),
+    ("petsc_not_a_number", ["-ppe_ksp_rtol", "1e-8x"], "-ppe_ksp_rtol"),
 ]
 
 
@@ -155,6 +160,77 @@ def test_check_refuses_too_many_particles_before_allocating(tmp_path):
     assert "allowed by --max-memory" in r.stderr
     r = run_isph(["check", case], cwd=tmp_path, timeout=60)
     assert r.returncode == 0 and "valid" in r.stdout, r.stderr
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_output_that_cannot_be_a_folder(tmp_path, ranks):
+    """--out naming a file, or a folder under a file: one line on every rank count, no MPI
+    abort, the file untouched."""
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("earlier results")
+    case = ROOT / "runs" / "dambreak.toml"
+    for out in (blocker, blocker / "run"):
+        _refused(run_isph([case, "--out", out, "--quiet"], ranks=ranks, cwd=tmp_path, timeout=120), "--out")
+        assert blocker.read_text() == "earlier results"
+
+
+@pytest.mark.serial
+def test_force_never_deletes_what_is_not_a_run(tmp_path):
+    """--force removes an earlier run's folder, never the folder of the case file being run nor a
+    folder that is not a run's output."""
+    case = tmp_path / "dambreak.toml"
+    case.write_text(BASE)
+    _refused(run_isph([case, "--out", tmp_path, "--force"], cwd=tmp_path), "--out")
+    assert case.read_text() == BASE
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "thesis.tex").write_text("months of work")
+    _refused(run_isph([case, "--out", notes, "--force"], cwd=tmp_path), "--out")
+    assert (notes / "thesis.tex").read_text() == "months of work"
+
+
+def _checkpoint(run, case_text, n_ranks=1, files=1, particle_mass=None, marker=None):
+    """A checkpoint folder as :mod:`isph_mpi.io.checkpoint` lays it out (empty rank files)."""
+    import hashlib
+
+    folder = run / "checkpoints" / "step_00000010"
+    folder.mkdir(parents=True)
+    for r in range(files):
+        (folder / f"rank_{r:04d}.h5").write_bytes(b"")
+    if marker is None:
+        marker = json.dumps({"format": 1, "step": 10, "n_ranks": n_ranks, "t": 0.02,
+                             "simulation": {"particle_mass": particle_mass},
+                             "run": {"case_sha256": hashlib.sha256(case_text.encode()).hexdigest()}})
+    (folder / "checkpoint.json").write_text(marker)
+    return folder
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("problem,key", [("rank_file_missing", "rank_0001.h5 is missing"),
+                                         ("marker_truncated", "not a checkpoint marker")])
+def test_restart_from_an_incomplete_checkpoint(tmp_path, problem, key):
+    case = ROOT / "runs" / "dambreak.toml"
+    folder = _checkpoint(tmp_path / "run", BASE, n_ranks=2,
+                         marker='{"format": 1, "step": 1' if problem == "marker_truncated" else None)
+    _refused(run_isph([case, "--restart", folder], cwd=tmp_path), key)
+    assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.json", "rank_0000.h5"]
+
+
+@pytest.mark.serial
+def test_restart_at_another_spacing(tmp_path):
+    """A checkpoint's particles keep their spacing: --spacing that differs is refused, naming the
+    checkpoint's (from its particle mass, 0.00365 m here)."""
+    from isph_mpi.physics.kernels import KERNEL_IDS, lattice_kernel_sum
+
+    dx = 0.00365
+    mass = 1000.0 / lattice_kernel_sum(dx, 1.3 * dx, KERNEL_IDS["cubic_spline"])
+    folder = _checkpoint(tmp_path / "run", BASE, particle_mass=mass)
+    r = run_isph([ROOT / "runs" / "dambreak.toml", "--restart", tmp_path / "run", "--spacing", "0.005"], cwd=tmp_path)
+    _refused(r, "--spacing")
+    assert "--spacing 0.00365" in r.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.json", "rank_0000.h5"]
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints"]
 
 
 @pytest.mark.serial

@@ -78,20 +78,32 @@ def find_checkpoint(path):
     folder or a run's output folder (then its latest complete checkpoint)."""
     path = Path(path)
     if (path / MARKER).is_file():
+        problem = _incomplete(path)
+        if problem:
+            raise CheckpointError(f"--restart: {path} is not a complete checkpoint ({problem}); give the run "
+                                  f"folder ({path.parent.parent}) to take its latest complete checkpoint")
         return path
     root = path / "checkpoints" if (path / "checkpoints").is_dir() else path
     found = []
     for m in root.glob(f"step_*/{MARKER}"):
-        try:
-            info = json.loads(m.read_text())
-        except (OSError, ValueError):
-            continue
-        if all(_rank_file(m.parent, r).is_file() for r in range(info.get("n_ranks", 0))):
-            found.append((info["step"], m.parent))
+        if not _incomplete(m.parent):
+            found.append((read_marker(m.parent)["step"], m.parent))
     if not found:
         raise CheckpointError(f"--restart: no complete checkpoint in {path}; give a run folder that has "
                               f"checkpoints/step_*/{MARKER} or start the run afresh")
     return max(found)[1]
+
+
+def _incomplete(folder):
+    """Why checkpoint ``folder`` cannot be restarted from (its marker unreadable, a rank's
+    file missing), or None."""
+    try:
+        info = read_marker(folder)
+        n_ranks, _ = int(info["n_ranks"]), int(info["step"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"{MARKER} is not a checkpoint marker"
+    missing = [_rank_file(folder, r).name for r in range(n_ranks) if not _rank_file(folder, r).is_file()]
+    return f"{missing[0]} is missing" if missing else None
 
 
 def read_marker(folder):

@@ -51,15 +51,52 @@ def _command_line_keys():
     return _COMMAND_LINE
 
 
+def _set_options(case_options):
+    """Put the PPE's options into PETSc's database: the code defaults, then the case's, except
+    those given on the command line."""
+    opts = PETSc.Options()
+    for key, val in {**DEFAULTS, **{k: str(v).lower() if isinstance(v, bool) else str(v)
+                                    for k, v in (case_options or {}).items()}}.items():
+        if key not in _command_line_keys():
+            opts.setValue(PREFIX + key, val)
+    return opts
+
+
+class OptionsError(ValueError):
+    """PETSc refuses the PPE's options (``str(err)`` is one line naming the option)."""
+
+
+def check_options(case_options):
+    """Raise :class:`OptionsError` if PETSc refuses the PPE's options (an unknown KSP or PC type,
+    a number that is none), before anything is allocated: a throwaway KSP on this process reads
+    them as the solver's will. The message names PETSc's complaint and the option."""
+    _set_options(case_options)
+    ksp = PETSc.KSP().create(comm=PETSc.COMM_SELF)
+    ksp.setOptionsPrefix(PREFIX)
+    try:
+        ksp.setFromOptions()
+    except PETSc.Error as exc:
+        PETSc.Options().setValue("options_left", "false")  # no list of unused options at exit
+        lines = [ln.strip().removeprefix("[0]").strip() for ln in str(exc).splitlines() if ln.strip()]
+        complaint = lines[-1] if lines else str(exc)
+        # PETSc names the value it refused, not the option: find the option that holds it
+        words = complaint.split()
+        held = [k for k, v in PETSc.Options().getAll().items()
+                if k.startswith(PREFIX) and str(v) in words]
+        key = held[0][len(PREFIX):] if held else None
+        where = (f"-{PREFIX}... options" if key is None else
+                 f"-{PREFIX}{key}" if key in _command_line_keys() else f"solver.petsc_options.{key}")
+        raise OptionsError(f"{where}: PETSc refuses it ({complaint}); give a value PETSc knows "
+                           f"(its manual lists the KSP and PC types)") from None
+    finally:
+        ksp.destroy()
+
+
 class PPESolver:
     def __init__(self, comm, case_options=None):
         self.comm = comm
-        opts = PETSc.Options()
         self.from_command_line = _command_line_keys()
-        for key, val in {**DEFAULTS, **{k: str(v).lower() if isinstance(v, bool) else str(v)
-                                        for k, v in (case_options or {}).items()}}.items():
-            if key not in self.from_command_line:
-                opts.setValue(PREFIX + key, val)
+        opts = _set_options(case_options)
         self.ksp = PETSc.KSP().create(comm=comm)
         self.ksp.setOptionsPrefix(PREFIX)
         self.ksp.setFromOptions()
