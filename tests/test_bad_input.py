@@ -1,12 +1,11 @@
-"""Bad input is refused before any allocation: one line naming the key, exit status 2, nothing written."""
-import os
+"""Bad input is refused before any allocation: one line naming the key and the fix, exit
+status 2, and nothing written (no output folder, an existing one untouched)."""
+import json
 import re
-import subprocess
-import sys
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, run_isph
 
 BASE = (ROOT / "runs" / "dambreak.toml").read_text()
 
@@ -37,6 +36,15 @@ BAD = [
     ("huge_spacing", _edit("spacing_m = 0.00365", "spacing_m = 0.5"), "particles.spacing_m"),
     ("cfl_out_of_range", _edit("cfl = 0.2", "cfl = 2.0"), "time.cfl"),
     ("wall_point_not_pair", _edit("[0.0, 1.0], [0.0, 0.0]", "[0.0, 1.0], [0.0]"), "walls[0].points_m"),
+    # a text in another encoding (a Windows editor's UTF-16)
+    ("case_not_utf8", BASE.encode("utf-16"), "not UTF-8 text"),
+    # snapshots every 2 s of a 1.5 s run: the first and last only (0 says so)
+    ("output_interval_longer_than_run", _edit("output_interval_s = 0.02", "output_interval_s = 2.0"),
+     "time.output_interval_s"),
+    # 4e10 particles, 175 TB: refused from the geometry, before the lattice exists
+    ("spacing_too_fine_for_memory", _edit("spacing_m = 0.00365", "spacing_m = 1e-6"), "particles.spacing_m"),
+    ("petsc_unknown_ksp_type", _edit("[domain]", '[solver]\npetsc_options = { ksp_type = "cgg" }\n\n[domain]'),
+     "solver.petsc_options.ksp_type"),
 ]
 
 SLIDE_BASE = (ROOT / "runs" / "heinrich1992.toml").read_text()
@@ -47,12 +55,15 @@ def _slide_edit(old, new):
     return SLIDE_BASE.replace(old, new, 1)
 
 
+def _table(spec):
+    return _slide_edit('motion = "free"', f'motion = "table"\n{spec}')
+
+
 # the same on the Heinrich case: slide, gauges, motion table, checkpoints
 BAD += [
     ("gauge_outside_flume", _slide_edit("g5 = 5.0 }", "g5 = 9.0 }"), "gauges.x_m.g5"),
     ("spacing_too_coarse_for_slide", _slide_edit("spacing_m = 0.02", "spacing_m = 0.12"), "particles.spacing_m"),
-    ("missing_motion_table", _slide_edit('motion = "free"', 'motion = "table"\ntable_file = "no_such_motion.dat"'),
-     "table_file"),
+    ("missing_motion_table", _table('table_file = "no_such_motion.dat"'), "table_file"),
     ("slide_outside_domain", _slide_edit("polygon_m = [[1.01, -0.01]", "polygon_m = [[1.01, 5.0]"), "polygon_m"),
     ("bad_slide_fill", _slide_edit("stop_distance_m = 0.693", 'stop_distance_m = 0.693\nfill = "random"'), "fill"),
     ("probe_outside_domain", _slide_edit("[gauges]", "[probes]\npoints_m = { p1 = [7.5, -0.5] }\n\n[gauges]"),
@@ -64,34 +75,51 @@ BAD += [
     ("probe_not_a_point", _slide_edit("[gauges]", "[probes]\npoints_m = { p1 = 7.0 }\n\n[gauges]"),
      "probes.points_m.p1"),
     ("checkpoint_keep_zero", _slide_edit("[gauges]", "[checkpoint]\nkeep = 0\n\n[gauges]"), "checkpoint.keep"),
+    # the case's own folder given as the table
+    ("table_file_is_a_folder", _table('table_file = "."'), "is a folder"),
+    ("table_rows_not_pairs", _table("table_s_m = [0.0, 0.1, 0.2]"), "table_s_m[0]"),
+    ("table_value_nan", _table("table_s_m = [[0.0, 0.0], [0.5, nan]]"), "table_s_m[1]"),
 ]
+# a table file beside the case file: (id, its content, the key)
+TABLES = [
+    ("table_file_one_column", "# s only\n0.0\n0.1\n0.3\n", "1 column"),
+    ("table_file_not_text", b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe", "not a table of numbers"),
+]
+BAD += [(name, _table('table_file = "motion.dat"'), key, content) for name, content, key in TABLES]
 
 
-def _run(args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "isph_mpi", *args], cwd=cwd, capture_output=True, text=True,
-                          env=env, timeout=120)
+def _refused(r, key):
+    """One line on stderr naming ``key``, exit status 2, no traceback and no MPI abort."""
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr[-2000:]
+    assert lines[0].startswith("isph_mpi: error: ") and key in lines[0], lines[0]
+    assert "Traceback" not in r.stderr and "Abort" not in r.stderr + r.stdout
 
 
 @pytest.mark.serial
-@pytest.mark.parametrize("name,text,key", BAD, ids=[b[0] for b in BAD])
-def test_bad_case_refused(tmp_path, name, text, key):
+@pytest.mark.parametrize("bad", BAD, ids=[b[0] for b in BAD])
+def test_bad_case_refused(tmp_path, bad):
+    name, text, key, *table = bad
     path = tmp_path / "bad.toml"
-    path.write_text(text)
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    if table:
+        content = table[0]
+        (tmp_path / "motion.dat").write_bytes(content if isinstance(content, bytes) else content.encode())
     out = tmp_path / "out"
-    r = _run([str(path), "--out", str(out)], tmp_path)
-    assert r.returncode == 2, r.stderr
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, r.stderr  # one line, no traceback
-    assert key in lines[0], lines[0]
-    assert "Traceback" not in r.stderr
+    _refused(run_isph([path, "--out", out], cwd=tmp_path, timeout=120), key)
     assert not out.exists()
 
 
 @pytest.mark.serial
 def test_missing_case_file(tmp_path):
-    r = _run([str(tmp_path / "nope.toml")], tmp_path)
-    assert r.returncode == 2 and "not found" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    _refused(run_isph([tmp_path / "nope.toml"], cwd=tmp_path), "not found")
+
+
+@pytest.mark.serial
+def test_case_file_is_a_folder(tmp_path):
+    _refused(run_isph([tmp_path, "--out", tmp_path / "o"], cwd=tmp_path), "is a folder")
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.serial
@@ -99,13 +127,136 @@ def test_existing_output_is_not_overwritten(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "summary.json").write_text("earlier results")
-    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(out)], tmp_path)
-    assert r.returncode == 2 and "--force" in r.stderr
+    _refused(run_isph([ROOT / "runs" / "dambreak.toml", "--out", out], cwd=tmp_path), "--force")
     assert (out / "summary.json").read_text() == "earlier results"
 
 
+# command-line values: (id, arguments after the case, the key)
+BAD_ARGS = [
+    ("spacing_negative", ["--spacing", "-1"], "--spacing"),
+    ("spacing_inf", ["--spacing", "inf"], "--spacing"),
+    ("spacing_too_fine_for_memory", ["--spacing", "1e-6"], "--spacing"),
+    ("end_time_inf", ["--end-time", "inf"], "--end-time"),
+    ("end_time_nan", ["--end-time", "nan"], "--end-time"),
+    ("end_time_not_a_number", ["--end-time", "0.1s"], "--end-time"),
+    ("max_memory_negative", ["--max-memory", "-4"], "--max-memory"),
+    ("max_memory_too_small", ["--max-memory", "0.01"], "--max-memory"),
+    ("petsc_unknown_pc_type", ["-ppe_pc_type", "gamgg"], "-ppe_pc_type"),
+    ("petsc_not_a_number", ["-ppe_ksp_rtol", "1e-8x"], "-ppe_ksp_rtol"),
+]
+
+
 @pytest.mark.serial
-def test_bad_override_refused(tmp_path):
-    r = _run([str(ROOT / "runs" / "dambreak.toml"), "--out", str(tmp_path / "o"), "--spacing", "-1"], tmp_path)
-    assert r.returncode == 2 and "--spacing" in r.stderr and len(r.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "o").exists()
+@pytest.mark.parametrize("args,key", [b[1:] for b in BAD_ARGS], ids=[b[0] for b in BAD_ARGS])
+def test_bad_argument_refused(tmp_path, args, key):
+    out = tmp_path / "o"
+    _refused(run_isph([ROOT / "runs" / "dambreak.toml", "--out", out, *args], cwd=tmp_path), key)
+    assert not out.exists()
+
+
+@pytest.mark.serial
+def test_check_refuses_too_many_particles_before_allocating(tmp_path):
+    """``check`` estimates the count from the geometry: 4e10 particles are refused at once (the
+    lattice alone would be 600 GB), with the count and memory; --max-memory moves the limit."""
+    case = ROOT / "runs" / "dambreak.toml"
+    r = run_isph(["check", case, "--spacing", "1e-6"], cwd=tmp_path, timeout=60)
+    _refused(r, "--spacing")
+    assert re.search(r"about 4\.2\de\+10 particles", r.stderr) and "GB on 1 rank" in r.stderr
+    assert "--max-memory" in r.stderr
+    r = run_isph(["check", case, "--max-memory", "0.05"], cwd=tmp_path, timeout=60)
+    _refused(r, "particles.spacing_m")
+    assert "allowed by --max-memory" in r.stderr
+    r = run_isph(["check", case], cwd=tmp_path, timeout=60)
+    assert r.returncode == 0 and "valid" in r.stdout, r.stderr
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_output_that_cannot_be_a_folder(tmp_path, ranks):
+    """--out naming a file, or a folder under a file: one line on every rank count, no MPI
+    abort, the file untouched."""
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("earlier results")
+    case = ROOT / "runs" / "dambreak.toml"
+    for out in (blocker, blocker / "run"):
+        _refused(run_isph([case, "--out", out, "--quiet"], ranks=ranks, cwd=tmp_path, timeout=120), "--out")
+        assert blocker.read_text() == "earlier results"
+
+
+@pytest.mark.serial
+def test_force_never_deletes_what_is_not_a_run(tmp_path):
+    """--force removes an earlier run's folder, never the folder of the case file being run nor a
+    folder that is not a run's output."""
+    case = tmp_path / "dambreak.toml"
+    case.write_text(BASE)
+    _refused(run_isph([case, "--out", tmp_path, "--force"], cwd=tmp_path), "--out")
+    assert case.read_text() == BASE
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "thesis.tex").write_text("months of work")
+    _refused(run_isph([case, "--out", notes, "--force"], cwd=tmp_path), "--out")
+    assert (notes / "thesis.tex").read_text() == "months of work"
+
+
+def _checkpoint(run, case_text, n_ranks=1, files=1, particle_mass=None, marker=None):
+    """A checkpoint folder as :mod:`isph_mpi.io.checkpoint` lays it out (empty rank files)."""
+    import hashlib
+
+    folder = run / "checkpoints" / "step_00000010"
+    folder.mkdir(parents=True)
+    for r in range(files):
+        (folder / f"rank_{r:04d}.h5").write_bytes(b"")
+    if marker is None:
+        marker = json.dumps({"format": 1, "step": 10, "n_ranks": n_ranks, "t": 0.02,
+                             "simulation": {"particle_mass": particle_mass},
+                             "run": {"case_sha256": hashlib.sha256(case_text.encode()).hexdigest()}})
+    (folder / "checkpoint.json").write_text(marker)
+    return folder
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("problem,key", [("rank_file_missing", "rank_0001.h5 is missing"),
+                                         ("marker_truncated", "not a checkpoint marker")])
+def test_restart_from_an_incomplete_checkpoint(tmp_path, problem, key):
+    case = ROOT / "runs" / "dambreak.toml"
+    folder = _checkpoint(tmp_path / "run", BASE, n_ranks=2,
+                         marker='{"format": 1, "step": 1' if problem == "marker_truncated" else None)
+    _refused(run_isph([case, "--restart", folder], cwd=tmp_path), key)
+    assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.json", "rank_0000.h5"]
+
+
+@pytest.mark.serial
+def test_restart_at_another_spacing(tmp_path):
+    """A checkpoint's particles keep their spacing: --spacing that differs is refused, naming the
+    checkpoint's (from its particle mass, 0.00365 m here)."""
+    from isph_mpi.physics.kernels import KERNEL_IDS, lattice_kernel_sum
+
+    dx = 0.00365
+    mass = 1000.0 / lattice_kernel_sum(dx, 1.3 * dx, KERNEL_IDS["cubic_spline"])
+    folder = _checkpoint(tmp_path / "run", BASE, particle_mass=mass)
+    r = run_isph([ROOT / "runs" / "dambreak.toml", "--restart", tmp_path / "run", "--spacing", "0.005"], cwd=tmp_path)
+    _refused(r, "--spacing")
+    assert "--spacing 0.00365" in r.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.json", "rank_0000.h5"]
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["checkpoints"]
+
+
+@pytest.mark.serial
+def test_particle_estimate_matches_the_lattice():
+    """The estimate the memory check uses, from the geometry alone, is within 1 % (fluid) and
+    10 % (boundary: corners) of the particles generated, for every case in runs/ (at twice its
+    spacing where that is allowed, to keep this quick)."""
+    from isph_mpi.case import CaseError, load_case
+    from isph_mpi.memory import estimate_particles
+    from isph_mpi.solver import FLUID, generate_particles
+
+    for path in sorted((ROOT / "runs").glob("*.toml")):
+        case = load_case(path)
+        try:
+            case = case.with_overrides(spacing_m=2 * case.spacing_m)
+        except CaseError:  # too coarse for a thin slide
+            pass
+        _, kind, _, _ = generate_particles(case)
+        n_fluid, n_boundary = estimate_particles(case)
+        assert n_fluid == pytest.approx(int((kind == FLUID).sum()), rel=0.01), path.name
+        assert n_boundary == pytest.approx(int((kind != FLUID).sum()), rel=0.1), path.name

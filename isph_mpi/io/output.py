@@ -4,6 +4,17 @@ Each rank writes its own ``.vtu`` piece (meshio, binary, VTK_VERTEX cells); rank
 ``.pvtu`` that lists the pieces of one step and rewrites the ``.pvd`` time series. Files that
 are rewritten during a run (.pvd, CSV, JSON) go through a temporary file and ``os.replace``, so
 a killed run leaves files that open.
+
+The ``.pvd`` lists every step's ``.vtu`` pieces themselves, one ``part`` per rank (ParaView
+shows one block per rank), not the step's ``.pvtu``: ParaView 5.11's ``.pvtu`` reader (VTK
+9.2's vtkXMLPUnstructuredGridReader) hands its output to ``vtkUnstructuredGrid::SetCells``
+before the pieces have filled the cell-type array, and where the uninitialised memory holds
+the byte 42 (VTK_POLYHEDRON) the output gets empty polyhedron face arrays; a Threshold on
+``kind`` (vtkExtractCells) then indexes them and dies with SIGSEGV, at random from the second
+time step read on (seen in 4 to 6 of 8 runs of a time series; valgrind shows the uninitialised
+reads in SetCells). The serial ``.vtu`` reader that the ``.pvd`` uses now has no such step, and
+VTK 9.7's ``.pvtu`` reader no longer shows it; the ``.pvtu`` files stay, for readers that take
+one file per step.
 """
 from __future__ import annotations
 
@@ -59,7 +70,7 @@ def point_fields(v, p, rho, kind, gid, rank, fs):
 
 
 def vtk_field_data(prov):
-    """The run's provenance as VTK field data (shown in ParaView's Information panel)."""
+    """The run's provenance as VTK field data, name -> str or number (see :func:`_field_data_xml`)."""
     fd = {
         "isph_mpi_version": prov["isph_mpi_version"],
         "git_hash": prov["git_hash"],
@@ -74,17 +85,35 @@ def vtk_field_data(prov):
 
 
 def _field_data_xml(field_data):
-    """``<FieldData>`` for a .vtu: strings as VTK String arrays (ASCII character codes, each
-    string ended by 0, as VTK's own writer does), numbers as one-tuple arrays."""
+    """``<FieldData>`` for a .vtu: numbers as one-tuple Int64 / Float64 arrays, a string as a
+    UInt8 array of its UTF-8 bytes ended by a 0 byte (:func:`field_value` turns it back).
+
+    Why numbers, not VTK's String arrays: meshio, the usual Python reader, knows no String type
+    and refuses the whole file ("Illegal data type 'String'"), while every reader (meshio,
+    VTK's vtkXMLUnstructuredGridReader and the .pvtu reader, ParaView) reads numeric field data.
+    So the provenance stays inside every piece, readable by all of them; the same as text is in
+    the run's ``provenance.json`` next to the ``.pvd``. ParaView's Information panel lists these
+    arrays with their byte ranges; ``postprocess/paraview_parts.py`` prints them as text."""
     rows = []
     for name, v in field_data.items():
         if isinstance(v, str):
-            codes = " ".join(str(b) for b in v.encode("utf-8")) + (" 0" if v else "0")
-            rows.append(f'      <Array type="String" Name="{name}" NumberOfTuples="1" format="ascii">{codes}</Array>')
+            codes = list(v.encode("utf-8")) + [0]
+            rows.append(f'      <DataArray type="UInt8" Name="{name}" NumberOfTuples="{len(codes)}" format="ascii">'
+                        f'{" ".join(map(str, codes))}</DataArray>')
         else:
             typ = "Int64" if isinstance(v, (int, np.integer)) else "Float64"
             rows.append(f'      <DataArray type="{typ}" Name="{name}" NumberOfTuples="1" format="ascii">{v!r}</DataArray>')
     return ("    <FieldData>\n" + "\n".join(rows) + "\n    </FieldData>\n").encode()
+
+
+def field_value(values):
+    """One field-data array as written by :func:`_field_data_xml`, as a reader returns it (a
+    sequence of numbers: meshio's numpy array, VTK's array turned into a list), back to its str
+    (UInt8 codes ended by 0) or number."""
+    a = np.asarray(values).ravel()
+    if a.dtype == np.uint8:
+        return bytes(a[:-1] if len(a) and a[-1] == 0 else a).decode("utf-8")
+    return a[0].item()
 
 
 class SnapshotWriter:
@@ -101,6 +130,7 @@ class SnapshotWriter:
         self.name = name
         self.field_data = dict(field_data or {})
         self.entries = []  # (time, relative pvtu path)
+        self._pieces = {}  # relative pvtu path -> its pieces (relative to the output folder)
         if comm.Get_rank() == 0:
             self.vtk_dir.mkdir(parents=True, exist_ok=True)
         comm.Barrier()
@@ -134,22 +164,39 @@ class SnapshotWriter:
             atomic_write_text(self.vtk_dir / f"{stem}.pvtu", pvtu)
             self.entries = [e for e in self.entries if e[0] < time - 1e-12]
             self.entries.append((time, f"vtk/{stem}.pvtu"))
+            self._pieces[f"vtk/{stem}.pvtu"] = [f"vtk/{stem}_r{r:04d}.vtu" for r in range(size)]
             self._write_pvd()
 
     def _write_pvd(self):
-        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
+        rows = "\n".join(f'    <DataSet timestep="{t:.9g}" group="" part="{r}" file="{piece}"/>'
+                         for t, f in self.entries for r, piece in enumerate(self._step_pieces(f)))
         text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
                 f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
         atomic_write_text(self.out / f"{self.name}.pvd", text)
 
+    def _step_pieces(self, pvtu):
+        """The pieces of a step written here, or (a step from before a restart, on any number
+        of ranks) those its ``.pvtu`` lists."""
+        if pvtu not in self._pieces:
+            import xml.etree.ElementTree as ET
+
+            folder = Path(pvtu).parent
+            self._pieces[pvtu] = [str(folder / p.attrib["Source"])
+                                  for p in ET.parse(self.out / pvtu).getroot().iter("Piece")]
+        return self._pieces[pvtu]
+
 
 def read_piece(path):
-    """One .vtu piece with meshio, which reads no VTK String arrays: the field data (provenance,
-    read it with ParaView or :func:`read_field_data`) is cut out first."""
+    """One .vtu piece with meshio (``mesh.field_data`` holds the provenance as arrays, see
+    :func:`read_field_data`). A piece whose field data are VTK String arrays (as earlier versions
+    of this writer made them), which meshio refuses, is read without its ``<FieldData>``."""
     import re
     import tempfile
 
-    text = re.sub(rb"<FieldData>.*?</FieldData>\s*", b"", Path(path).read_bytes(), count=1, flags=re.S)
+    text = Path(path).read_bytes()
+    if b'<Array type="String"' not in text:
+        return meshio.read(path, file_format="vtu")
+    text = re.sub(rb"<FieldData>.*?</FieldData>\s*", b"", text, count=1, flags=re.S)
     with tempfile.NamedTemporaryFile(suffix=".vtu") as tmp:  # meshio reads from paths only
         tmp.write(text)
         tmp.flush()
@@ -165,10 +212,10 @@ def read_field_data(path):
     out = {}
     for m in re.finditer(rb'<(?:Data)?Array type="(\w+)" Name="([^"]+)"[^>]*>([^<]*)<', block.group(1) if block else b""):
         typ, name, body = m.group(1).decode(), m.group(2).decode(), m.group(3).split()
-        if typ == "String":
+        if typ == "String":  # pieces of earlier versions
             out[name] = bytes(int(c) for c in body[:-1]).decode("utf-8")
         else:
-            out[name] = (int if typ.startswith("Int") else float)(body[0])
+            out[name] = field_value(np.array(body, dtype={"UInt8": np.uint8, "Int64": np.int64}.get(typ, np.float64)))
     return out
 
 
@@ -188,9 +235,15 @@ def read_pvtu_points(pvtu_path):
 
 
 def read_pvd(pvd_path):
-    """List of (time, pvtu path) of a ``.pvd`` series."""
+    """List of (time, pvtu path) of a ``.pvd`` series: one entry per time, the ``.pvtu`` that
+    groups the step's pieces (the ``.pvd`` lists the pieces themselves, see the module's
+    docstring; a series written before that lists the ``.pvtu``)."""
+    import re
     import xml.etree.ElementTree as ET
 
     pvd_path = Path(pvd_path)
-    root = ET.parse(pvd_path).getroot()
-    return [(float(d.attrib["timestep"]), pvd_path.parent / d.attrib["file"]) for d in root.iter("DataSet")]
+    steps = {}
+    for d in ET.parse(pvd_path).getroot().iter("DataSet"):
+        pvtu = re.sub(r"_r\d+\.vtu$", ".pvtu", d.attrib["file"])
+        steps.setdefault(float(d.attrib["timestep"]), pvd_path.parent / pvtu)
+    return list(steps.items())
