@@ -230,7 +230,7 @@ SCHEMA = {
                        "\"density_invariant\", \"divergence_free\" or \"blend\""),
         "blend_alpha": (float, 0.1, lambda v: 0 <= v <= 1,
                         "a weight in [0, 1]: the largest fraction of a density error removed in one step"),
-        "density_relaxation": (str, "time_scale", lambda v: v in ("time_scale", "per_step", "none"),
+        "density_relaxation": (str, "per_step", lambda v: v in ("time_scale", "per_step", "none"),
                                "\"time_scale\" (errors relaxed over a fixed time), \"per_step\" "
                                "(a fraction blend_alpha per step) or \"none\""),
         "density_relaxation_time_factor": (float, 1.0, _pos,

@@ -14,9 +14,11 @@ owned and halo particles, and the results are combined with one reduction.
   beach from the beach's lower end.
 * Pressure probe at a point ``x_p`` (on a wall): the kernel (Shepard) average over the fluid
   particles within 2h of the point, each particle's pressure carried to the point hydrostatically,
-  ``p(x_p) = sum_j W_pj (p_j + rho0 g . (x_p - x_j)) / sum_j W_pj`` (the wall-pressure
-  extrapolation of Adami et al. 2012 for a wall at rest); 0 (the air) where no fluid particle is
-  within 2h. Sampled every ``probes.interval_s`` into ``pressure.csv`` (Pa).
+  ``p(x_p) = max(sum_j W_pj (p_j + rho0 g . (x_p - x_j)) / sum_j W_pj, 0)`` (the wall-pressure
+  extrapolation of Adami et al. 2012 for a wall at rest, clamped at 0 as wall pressures are in
+  PySPH's SISPH: a thin sheet below the point would otherwise extrapolate to suction); 0 (the
+  air) where no fluid particle is within 2h. Sampled every ``probes.interval_s`` into
+  ``pressure.csv`` (Pa).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
@@ -150,7 +152,7 @@ class Monitors:
         out = np.zeros(len(pts))
         if mine.any():
             avg = shepard_average(pts[mine], x_all, p_all[:, None], k_all, sim.h, sim.kernel)[:, 0]
-            out[mine] = np.where(np.isfinite(avg), avg + sim.rho0 * (pts[mine] @ g), 0.0)
+            out[mine] = np.where(np.isfinite(avg), np.maximum(avg + sim.rho0 * (pts[mine] @ g), 0.0), 0.0)
         res = np.empty_like(out)
         self.comm.Allreduce(out, res, op=MPI.SUM)
         return res

@@ -443,11 +443,18 @@ class Simulation:
     def density_relaxation_alpha(self, dt):
         """Fraction of a density error the blend source removes in a step of ``dt``.
 
-        ``time_scale`` (default): ``min(dt / tau, blend_alpha)`` with the fixed time
-        ``tau = solver.density_relaxation_time_factor * sqrt(h / |g|)``: an error eps is removed
-        at the rate 1/tau, with a velocity of about eps h / tau whatever the step. ``per_step``:
-        ``blend_alpha`` every step, whose velocity eps h alpha / dt grows as the step shrinks (the
-        Heinrich splash at 1 cm got worse with a shorter step). ``none``: 0.
+        ``per_step`` (default): ``blend_alpha`` every step. Its velocity, about eps h alpha / dt
+        for a density error eps, grows as the step shrinks. ``time_scale``: ``min(dt / tau,
+        blend_alpha)`` with the fixed time ``tau = solver.density_relaxation_time_factor *
+        sqrt(h / |g|)``, whose velocity eps h / tau does not. ``none``: 0.
+
+        Measured on Heinrich at 2 cm to 3 s with no safety valve (gauge RMS differences at
+        x = 3 / 4 / 5 m): ``time_scale`` against ``per_step`` at CFL 0.2 differ by 0.8 / 0.4 /
+        0.1 mm to 1.5 s and 5.5 / 2.1 / 1.5 mm to 3 s. Halving the step (CFL 0.1, dt_max 2.5 ms)
+        moves the gauges by 3.3 / 1.8 / 0.8 mm to 1.5 s with ``time_scale`` and 2.3 / 1.5 / 0.8 mm
+        with ``per_step``, and both halved-step runs go unstable at t = 2.2 s (spray, the step
+        collapsing below 1e-8 s). The density term is not what makes the splash depend on the
+        step, so the default stays ``per_step``.
         """
         c = self.case
         if c.density_relaxation == "none":

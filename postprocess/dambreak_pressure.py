@@ -91,7 +91,7 @@ def main():
     H = max(w["box_m"][3] - w["box_m"][2] for w in case["water"])
     rho = case.get("fluid", {}).get("density_kg_m3", 1000.0)
     g = float(np.hypot(*case.get("fluid", {}).get("gravity_m_s2", [0.0, -9.81])))
-    data = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, comments="#")
+    data = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, skip_header=1)  # line 1: provenance
     T = data["time_s"] * np.sqrt(g / H)
     result = {"case": summary["case"], "experiment": exp, "H_m": H, "spacing_m": summary["spacing_m"],
               "H_over_dx": H / summary["spacing_m"], "probes": {}}

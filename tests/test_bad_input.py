@@ -31,7 +31,7 @@ BAD = [
     ("bad_source", _edit("[domain]", '[solver]\nppe_source = "magic"\n\n[domain]'), "solver.ppe_source"),
     ("water_outside_domain", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 1.9]"), "water"),
     ("not_toml", "this is [not toml", "not valid TOML"),
-    ("output_time_after_end", _edit("output_interval_s = 0.02", "output_interval_s = 0.02\noutput_times_s = [0.5]"),
+    ("output_time_after_end", _edit("output_interval_s = 0.02", "output_interval_s = 0.02\noutput_times_s = [2.0]"),
      "time.output_times_s"),
     ("huge_spacing", _edit("spacing_m = 0.00365", "spacing_m = 0.5"), "particles.spacing_m"),
     ("cfl_out_of_range", _edit("cfl = 0.2", "cfl = 2.0"), "time.cfl"),

@@ -113,3 +113,30 @@ def test_bp11_compare(tmp_path):
         assert 0.0 < r["rms_m_s"] < 0.05 and 0.005 < r["max_abs_measured_m_s"] < 0.2
     check_png(out / "bp11_gauges.png")
     check_png(out / "bp11_piv.png")
+
+
+@pytest.mark.serial
+def test_dambreak_pressure(tmp_path):
+    """The Buchner case at H/dx = 20 to t sqrt(g/H) = 3.2: the probe is dry (0) until the surge
+    arrives, rises at about the measured time (2.6 in t sqrt(g/H); coarse, so within 0.3) to an
+    impact of the order of rho g H, and the script measures the plateau on the model and on the
+    digitized experiment alike (at this spacing the sheet that runs up the wall past the probe
+    is one or two particles thick, so the model's plateau is not a validation figure)."""
+    H = 0.6
+    out = _run(tmp_path, "dambreak_buchner.toml", "--spacing", str(H / 20), "--end-time",
+               str(3.2 / math.sqrt(9.81 / H)), "--no-vtk")
+    _script("dambreak_pressure.py", out)
+    res = json.loads((out / "pressure.json").read_text())
+    assert res["experiment"] == "buchner" and res["H_over_dx"] == pytest.approx(20.0)
+    probe = res["probes"]["p_02H"]
+    assert probe["impact_time"]["experiment_curve"] == pytest.approx(2.59, abs=0.05)
+    assert abs(probe["impact_time"]["model"] - 2.6) < 0.3
+    assert probe["plateau"]["experiment_curve"] == pytest.approx(0.657, abs=0.02)
+    assert 0.0 <= probe["plateau"]["model"] < 1.5
+    p = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, skip_header=1)
+    T = p["time_s"] * math.sqrt(9.81 / H)
+    P = p["p_02H_Pa"] / (1000.0 * 9.81 * H)
+    assert np.all(P[T < 2.0] == 0.0)  # dry before the surge arrives
+    assert 0.2 < P[(T > 2.4) & (T < 3.2)].max() < 20.0  # the impact, of the order of rho g H
+    assert np.all(P >= 0.0)
+    check_png(out / "pressure.png")

@@ -259,7 +259,14 @@ def surface_pressure(normal, gravity, fs, weight, kind, n_local, rho0, depth):
     vertical face or a lower surface (an overturning jet) it carries 0. In between the weight
     ``clip(-2 n.g/|g|, 0, 1)`` ramps continuously (so that round-off in the normal cannot flip it),
     full from 30 deg of tilt on, because the normal's tilt is unreliable where the surface meets a
-    wall. With ``depth = 0`` this is the classic ``p = 0``. Rows in the surface transition
+    wall. With ``depth = 0`` this is the classic ``p = 0``.
+
+    Tried and withdrawn: carrying the particle's lagged pressure gradient ``rho0 (g - a_i)``
+    out to the surface instead of gravity alone (so that a surface particle at the root of an
+    impact jet does not sit at 0 next to neighbours at several kPa). On the Koshizuka & Oka dam
+    break the fastest particle after the far-wall impact went from 6.7 to 5.9 m/s (the front
+    arrives at 2.7 m/s), and fluid behind the wall line rose from 0 to 5,400 particle-steps by
+    0.5 s: not the cause of the fast jet. Rows in the surface transition
     (``weight < 1``) get the same value, the pressure their penalty pulls towards.
     """
     out = np.zeros(n_local)

@@ -30,6 +30,17 @@ symmetric 0.04, contact 0.04; tried and withdrawn: the plain difference (no L) 9
 rows only at the free surface or at div r < 1.2, or symmetric pairs of two free-surface
 particles (2-10), and the corrected difference without the Taylor velocity correction of the
 shifting step (0.4 at 4 cm, spray again at 2 cm).
+
+The jet after a wall impact. On the Koshizuka & Oka dam break (a = 0.146 m, dx = a/40) the
+surge reaches the far wall at 2.7 m/s and a free-surface particle about 2 dx from the wall,
+at the root of the jet, is driven up the wall to 7.8 m/s within 5 ms: it carries the
+Dirichlet surface pressure while its neighbours towards the corner carry 5-6 kPa. The jet then
+rises 1.5 m, above the case's 1 m walls. Tried and withdrawn (fastest particle at t = 0.275 s;
+6.7 m/s with the defaults): only the normal part of a free-surface particle's fluid gradient
+(5.3 m/s, but 4,400 particle-steps behind the wall line by 0.5 s against 0), the symmetric
+form (6.6), the surface transition ramp (8.5), no density relaxation (6.2), an artificial
+viscosity alpha = 0.05 (4.6; the contact form) or with the corrected difference (4.5). See
+the README's Known limitations.
 """
 import numba as nb
 import numpy as np
