@@ -227,9 +227,15 @@ def from_case(case, dx_m=0.005, n_layers=16, min_depth_m=0.001):
     x0, x1 = min(w.box_m[0] for w in case.water), max(w.box_m[1] for w in case.water)
     fine = np.linspace(x0, x1, 20001)
     depth = -bottom_height(case.walls, fine)
-    wet = np.nonzero(depth >= min_depth_m)[0]
+    # a column with no wall below the still-water level (-inf bottom: the incline meets y = 0
+    # there, or a box reaches past the walls) is dry, not infinitely deep
+    wet_mask = np.isfinite(depth) & (depth >= min_depth_m)
+    wet = np.nonzero(wet_mask)[0]
     if len(wet) == 0:
         raise CaseError("walls: no still water deeper than min_depth_m under the water boxes")
+    if not wet_mask[wet[0]:wet[-1] + 1].all():
+        raise CaseError("walls: the still water under the water boxes is not one stretch; the potential-flow "
+                        "reference needs one bottom polyline below y = 0 from shore to shore")
     xl, xr = fine[wet[0]], fine[wet[-1]]
     x = np.linspace(xl, xr, int(round((xr - xl) / dx_m)) + 1)
     b0 = bottom_height(case.walls, x)

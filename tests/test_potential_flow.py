@@ -92,3 +92,22 @@ def test_slide_over_flat_bed_matches_modal_solution():
     assert np.max(np.abs(fe[1:] - exact)) < 0.015 * peak
     volume = model.surface_mass @ model.eta
     assert abs(volume) < 1e-9 * (model.surface_mass @ np.abs(model.eta))
+
+
+def test_incline_through_the_still_water_line():
+    """The Zhou & Teng incline written to pass exactly through (0, 0), where the still-water
+    level meets it: the column at x = 0 is dry (it used to get a bottom of -inf, count as wet
+    and make the factorisation singular); the model starts at the first wet column and runs."""
+    from conftest import ROOT
+    from isph_mpi.case import parse_case
+    from isph_mpi.potential_flow import from_case
+
+    text = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
+    old = "points_m = [[-0.4, 0.07053], [1.98495, -0.35]"
+    assert old in text
+    case = parse_case(text.replace(old, "points_m = [[0.0, 0.0], [1.98495, -0.35]"),
+                      ROOT / "runs" / "zhou_teng_2010_case_a.toml")
+    model = from_case(case, dx_m=0.01, n_layers=6)
+    assert 0.0 < model.x[0] < 0.01 and np.all(np.isfinite(model.b0)) and np.all(model.b0 < 0)
+    t, eta = model.run(0.05, 1e-3, [g.x_m for g in case.gauges], sample_s=0.01)
+    assert np.all(np.isfinite(eta)) and len(t) >= 5
