@@ -92,3 +92,19 @@ def test_one_and_two_ranks_agree(shifting, t_end, tol):
     dev = float(np.max(np.abs(ref["x"] - par["x"])))
     dev = world.allreduce(dev, op=MPI.MAX)
     assert dev < tol, f"largest position difference {dev:.3g} m"
+
+
+def test_peer_case_front_at_a_quarter_second():
+    """The 1 m x 2 m column in a 4 m tank at dx = 1 cm (runs/dambreak_1x2m.toml), the case the
+    peer codes were measured on: at t = 0.25 s DualSPHysics, PySPH's SISPH and SPlisHSPlasH put
+    the front 1.62-1.64 m from the left wall; within 2 % of 1.63 m (1.633 m measured), with no
+    fluid behind a wall line."""
+    comm = MPI.COMM_WORLD
+    sim = Simulation(case("dambreak_1x2m", end_s=0.25), comm)
+    sim.initialise()
+    run_to(sim, 0.25)
+    xf = sim.owned.x[sim.owned.kind == FLUID, 0]
+    x_front = comm.allreduce(float(xf.max()) if len(xf) else -np.inf, op=MPI.MAX) + 0.5 * sim.dx
+    print(f"front at 0.25 s: {x_front:.4f} m")
+    assert abs(x_front / 1.63 - 1) < 0.02
+    assert comm.allreduce(sim.wall_crossings) == 0

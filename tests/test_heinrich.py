@@ -66,16 +66,16 @@ def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
 
 def test_hardly_any_fluid_inside_wedge_or_walls(wedge_run):
     """The detector (Simulation.wall_crossings, fluid behind a wall line or inside the wedge at
-    the end of a step) with no push-out valve: measured 1.5e-4 of the fluid particle-steps at
-    2 cm (the issue asks for 1e-5; not met), and at no step more than a few particles more than
-    dx/4 past a wall line or inside the wedge."""
+    the end of a step) with no push-out valve: measured 1.1e-4 (2 ranks) to 1.3e-4 (1 rank) of
+    the fluid particle-steps at 2 cm (the issue asks for 1e-5; not met), and at no step more than
+    2 particles more than dx/4 past a wall line or inside the wedge."""
     sim, _, inside = wedge_run
     crossings = sim.comm.allreduce(sim.wall_crossings)
     n_fluid = sim.global_counts()[0]
     frac = crossings / (n_fluid * sim.step_count)
     print(f"wall crossings {crossings} = {frac:.2e} of the fluid particle-steps; at most {inside.max()} at once")
     assert frac < 3e-4
-    assert inside.max() <= 20, f"{inside.max()} fluid particles inside the wedge or a wall"
+    assert inside.max() <= 5, f"{inside.max()} fluid particles inside the wedge or a wall"
 
 
 def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
