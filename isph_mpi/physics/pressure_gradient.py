@@ -33,16 +33,18 @@ shifting step (0.4 at 4 cm, spray again at 2 cm).
 
 The jet after a wall impact. On the Koshizuka & Oka dam break (a = 0.146 m, dx = a/40) the
 surge reaches the far wall at 2.7 m/s and a free-surface particle about 2 dx from the wall,
-at the root of the jet, is driven up the wall to 7.8 m/s within 5 ms: it carries the
+at the root of the jet, is driven up the wall to 6-8 m/s within 5 ms: it carries the
 Dirichlet surface pressure while its neighbours towards the corner carry 5-6 kPa. The jet then
-rises 1.5 m, above the case's 1 m walls. Tried and withdrawn (fastest particle at t = 0.275 s;
-6.7 m/s with the defaults): only the normal part of a free-surface particle's fluid gradient
-(5.3 m/s, but 4,400 particle-steps behind the wall line by 0.5 s against 0), the symmetric
-form (6.6), the surface transition ramp (8.5), no density relaxation (6.2), an artificial
-viscosity alpha = 0.05 (4.6; the contact form) or with the corrected difference (4.5), the
-contact term between fluid pairs only, without the wall points' extended pressure (5.2). The
-jet speed is converged in space and time (6.9 m/s at a/80, 6.1 m/s at CFL 0.1). See
-the README's Known limitations.
+rises 1.5 m, above the case's 1 m walls. Fastest particle at t = 0.275 s (5 ms after the
+impact), with the defaults: 5.5 m/s; with the fixed-time density relaxation
+(``density_relaxation = "time_scale"``): 6.7. Tried and withdrawn, each against the latter: only
+the normal part of a free-surface particle's fluid gradient (5.3 m/s, but 4,400 particle-steps
+behind the wall line by 0.5 s against 0), the symmetric form (6.6), the surface transition ramp
+(8.5), no density relaxation (6.2), an artificial viscosity alpha = 0.05 (4.6; the contact
+form) or with the corrected difference (4.5); against the defaults: the contact term between
+fluid pairs only, without the wall points' extended pressure (5.2), ``surface_pressure =
+"zero"`` (5.9), no negative-pressure clamp (5.7). It does not fall with refinement: 6.1 m/s at
+a/80 (6.9 13 ms later), 5.7 at a/40 with CFL 0.1. See the README's Known limitations.
 """
 import numba as nb
 import numpy as np
