@@ -132,6 +132,12 @@ class Case:
         return self.h_factor * self.spacing_m
 
     @property
+    def boundary_layers(self) -> int:
+        """Layers of boundary particles on walls and slides: ``particles.wall_layers``, or enough
+        to fill the kernel support (2h)."""
+        return self.wall_layers or int(math.ceil(2.0 * self.h_factor))
+
+    @property
     def fast_speed(self) -> float:
         """The speed (m/s) above which a fluid particle-step counts as fast in summary.json:
         ``solver.fast_speed_m_s``, or Ritter's dam-break front speed ``2 sqrt(g H)`` of the

@@ -225,15 +225,16 @@ def push_out_of_polygon(x, v, poly, v_body, margin):
     return _push_back(x, v, inside, [Wall("outline", tuple(poly + poly[:1]))], v_body, margin)
 
 
-def push_out_of_walls(x, v, walls, margin, depth):
+def push_out_of_walls(x, v, walls, margin, depth, distance=None):
     """Fluid points more than ``depth`` behind a (fixed) wall line: each is put back at
     ``margin`` in front of its nearest wall point and loses its velocity component into the wall.
     Returns x, v and the mask of points moved. The same guard as :func:`push_out_of_polygon`, for
     water that a wave drives through the kernel-thin wall layer where a beach meets a vertical
     wall or behind a slide. Water filling in behind the Zhou & Teng slide comes close to the
     incline's line: pushing everything behind the line (depth 0) out to dx/2 jolted it and the
-    wake broke up (t = 0.4 s); depth dx/4 and margin dx/4 leave it alone."""
-    behind = signed_wall_distance(x, walls) < -depth
+    wake broke up (t = 0.4 s); depth dx/4 and margin dx/4 leave it alone. ``distance``: the
+    points' :func:`signed_wall_distance`, if the caller has it already."""
+    behind = (signed_wall_distance(x, walls) if distance is None else distance) < -depth
     if not behind.any():
         return x, v, behind
     return _push_back(x, v, behind, walls, (0.0, 0.0), margin)

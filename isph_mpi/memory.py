@@ -56,11 +56,6 @@ RANK_BASE_BYTES = 300e6
 SAMPLES = 40_000
 
 
-def n_wall_layers(case):
-    """Boundary layers per wall (as :func:`isph_mpi.solver.generate_particles` lays them)."""
-    return case.wall_layers or int(math.ceil(2.0 * case.h_factor))
-
-
 def _fluid_fraction(case, box):
     """The fraction of a water box's lattice on the fluid side of the walls and outside slides."""
     from . import geometry
@@ -87,7 +82,7 @@ def lattice_points(case):
 def estimate_particles(case):
     """(fluid, boundary) particle counts of ``case``, estimated without generating particles."""
     dx = case.spacing_m
-    layers = n_wall_layers(case)
+    layers = case.boundary_layers
     n_fluid = 0.0
     for w in case.water:
         x0, x1, y0, y1 = w.box_m

@@ -87,20 +87,27 @@ class Monitors:
         """Sample what is due (everything with ``force``); returns the series values (or None
         if they were not due); probes go to pressure.csv on their own interval."""
         sim = self.sim
-        if self.case.probes and (force or sim.t >= self.next_probe_t - 1e-12):
-            values = self.probes()
+        c = self.case
+        probes_due = bool(c.probes) and (force or sim.t >= self.next_probe_t - 1e-12)
+        series_due = force or self.due()
+        halo = None
+        if probes_due or (series_due and (c.gauges or c.runup_beach_m)):
+            # one halo exchange for everything sampled at this step
+            halo = sim.with_halo(extra=[self._pressure_less_hydrostatic()] if probes_due else [])
+        if probes_due:
+            values = self.probes(halo)
             if self.comm.Get_rank() == 0 and self.files:
                 self._line("pressure.csv", [f"{sim.t:.6f}"] + [f"{v:.6g}" for v in values])
             while self.next_probe_t <= sim.t + 1e-12:
-                self.next_probe_t += self.case.probe_interval_s
-        if not (force or self.due()):
+                self.next_probe_t += c.probe_interval_s
+        if not series_due:
             return None
         vals = {}
-        if self.case.gauges or self.case.runup_beach_m:
-            x_all, m_all, k_all = sim.with_halo()
-            if self.case.gauges:
+        if c.gauges or c.runup_beach_m:
+            x_all, m_all, k_all = halo[:3]
+            if c.gauges:
                 vals["gauges"] = self.gauges(x_all, m_all, k_all)
-            if self.case.runup_beach_m:
+            if c.runup_beach_m:
                 vals["runup"] = self.runup(x_all, m_all, k_all)
         if self.case.slides:
             row = []
@@ -136,23 +143,28 @@ class Monitors:
         self.files = {}
 
     # ---------------------------------------------------------------------------------------
-    def probes(self):
-        """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
+    def _pressure_less_hydrostatic(self):
+        """Each owned particle's pressure less its hydrostatic part, so that one Shepard average
+        per point carries every particle's pressure to the point along g."""
+        sim = self.sim
+        return sim.owned.p - sim.rho0 * (sim.owned.x @ sim.g)
+
+    def probes(self, halo=None):
+        """Pressure (Pa) at each probe point (module docstring), the same on every rank.
+        ``halo``: :meth:`Simulation.with_halo` with :meth:`_pressure_less_hydrostatic` as its
+        extra field, if the caller has it already."""
         from .physics.indicator import shepard_average
 
         sim = self.sim
-        o = sim.owned
-        g = sim.g
-        # each particle's pressure less its hydrostatic part, so that one Shepard average per
-        # point carries every particle's pressure to the point along g
-        p_less = o.p - sim.rho0 * (o.x @ g)
-        x_all, _, k_all, p_all = sim.with_halo(extra=[p_less])
+        if halo is None:
+            halo = sim.with_halo(extra=[self._pressure_less_hydrostatic()])
+        x_all, _, k_all, p_all = halo
         pts = np.array([pr.point_m for pr in self.case.probes])
         mine = self._mine(pts[:, 0])
         out = np.zeros(len(pts))
         if mine.any():
             avg = shepard_average(pts[mine], x_all, p_all[:, None], k_all, sim.h, sim.kernel)[:, 0]
-            out[mine] = np.where(np.isfinite(avg), np.maximum(avg + sim.rho0 * (pts[mine] @ g), 0.0), 0.0)
+            out[mine] = np.where(np.isfinite(avg), np.maximum(avg + sim.rho0 * (pts[mine] @ sim.g), 0.0), 0.0)
         res = np.empty_like(out)
         self.comm.Allreduce(out, res, op=MPI.SUM)
         return res

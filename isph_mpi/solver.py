@@ -33,7 +33,7 @@ from .physics.neighbours import build_neighbour_lists
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
-from .physics.viscosity import artificial_viscosity, eddy_viscosity, viscous_acceleration
+from .physics.viscosity import eddy_viscosity, viscous_acceleration
 from .slide import body_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
@@ -105,7 +105,7 @@ def generate_particles(case):
     part of a slide). Order: fluid, walls, slides.
     """
     dx = case.spacing_m
-    n_layers = case.wall_layers or int(math.ceil(2.0 * case.h_factor))
+    n_layers = case.boundary_layers
     walls = geometry.all_wall_particles(case.walls, dx, n_layers)
     slide_pts, outlines = [], []
     for sl in case.slides:
@@ -166,7 +166,8 @@ class Simulation:
         self.speed_limited = 0  # particle-steps slowed by the max_speed_m_s valve
         self.pushed_out = 0  # particles put back by the push_out valve
         self.wall_crossings = 0  # particle-steps found behind a wall line or inside a slide
-        self.fast_steps = 0  # fluid particle-steps faster than case.fast_speed
+        self.fast_steps = 0  # fluid particle-steps faster than self.fast_speed
+        self.fast_speed = case.fast_speed  # m/s, once: it depends on the case's water boxes only
         self.clamped = 0  # fluid particle-steps whose negative pressure was clamped to 0
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
@@ -394,14 +395,12 @@ class Simulation:
             nu_t_all = np.concatenate([nu_t, hnu])
             self.nu_t_max = float(nu_t.max()) if n else 0.0
         with T("predictor"):
-            if self.nu > 0 or c.turbulence == "sps":
+            if self.nu > 0 or c.turbulence == "sps" or c.artificial_viscosity > 0:
                 visc = viscous_acceleration(s.x_all, s.v_all, s.m_all, s.rho_all, s.kind_all, s.ptr, s.idx, n,
-                                            self.h, self.kernel, self.nu, nu_t_all)
+                                            self.h, self.kernel, self.nu, nu_t_all, c.artificial_viscosity,
+                                            10.0 * 0.5 * self.fast_speed, self.rho0)
             else:
                 visc = np.zeros((n, 2))
-            if c.artificial_viscosity > 0:
-                visc += artificial_viscosity(s.x_all, s.v_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n, self.h,
-                                             self.kernel, c.artificial_viscosity, 10.0 * 0.5 * c.fast_speed)
             s.v_star = o.v.copy()
             s.v_star[s.fluid] += dt * (self.g + visc[s.fluid])
             for sel, _, vel in s.slide_moves:
@@ -549,7 +548,7 @@ class Simulation:
                 if c.push_out:
                     # no water more than dx/4 behind a wall line (see geometry.push_out_of_walls)
                     xn, vn, moved = geometry.push_out_of_walls(s.x_new[near_wall], s.v_new[near_wall], c.walls,
-                                                               0.25 * self.dx, 0.25 * self.dx)
+                                                               0.25 * self.dx, 0.25 * self.dx, distance=d)
                     s.x_new[near_wall], s.v_new[near_wall] = xn, vn
                     self.pushed_out += int(moved.sum())
             for motion in self.slides:
@@ -567,7 +566,7 @@ class Simulation:
                     s.x_new[near], s.v_new[near] = xn, vn
                     self.pushed_out += int(moved.sum())
             speed = np.hypot(s.v_new[:, 0], s.v_new[:, 1])
-            self.fast_steps += int(np.sum(s.fluid & (speed > c.fast_speed)))
+            self.fast_steps += int(np.sum(s.fluid & (speed > self.fast_speed)))
             if c.max_speed_m_s > 0:
                 # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is
                 # slowed to it (counted in summary.json as speed_limited_particle_steps)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, load_summary, pyplot
+from isph_mpi.analysis import read_series
 
 REF = DATA / "dam_break_2d_3d_reference"
 
@@ -91,14 +92,15 @@ def main():
     H = max(w["box_m"][3] - w["box_m"][2] for w in case["water"])
     rho = case.get("fluid", {}).get("density_kg_m3", 1000.0)
     g = float(np.hypot(*case.get("fluid", {}).get("gravity_m_s2", [0.0, -9.81])))
-    data = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, skip_header=1)  # line 1: provenance
+    names, rows = read_series(out / "pressure.csv")
+    data = dict(zip(names, rows.T))
     T = data["time_s"] * np.sqrt(g / H)
     result = {"case": summary["case"], "experiment": exp, "H_m": H, "spacing_m": summary["spacing_m"],
               "H_over_dx": H / summary["spacing_m"], "probes": {}}
     series = {}
     for probe, (fname, measures) in EXPERIMENTS[exp].items():
         col = f"{probe}_Pa"
-        if col not in data.dtype.names:
+        if col not in data:
             continue
         P = data[col] / (rho * g * H)
         ref = np.loadtxt(REF / fname)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_isph, run_script
+from isph_mpi.analysis import read_series
 from isph_mpi.case import load_case
 from test_paraview import check_png
 
@@ -133,9 +134,10 @@ def test_dambreak_pressure(tmp_path):
     assert abs(probe["impact_time"]["model"] - 2.6) < 0.3
     assert probe["plateau"]["experiment_curve"] == pytest.approx(0.657, abs=0.02)
     assert 0.0 <= probe["plateau"]["model"] < 1.5
-    p = np.genfromtxt(out / "pressure.csv", delimiter=",", names=True, skip_header=1)
-    T = p["time_s"] * math.sqrt(9.81 / H)
-    P = p["p_02H_Pa"] / (1000.0 * 9.81 * H)
+    names, rows = read_series(out / "pressure.csv")
+    assert names == ["time_s", "p_02H_Pa"]
+    T = rows[:, 0] * math.sqrt(9.81 / H)
+    P = rows[:, 1] / (1000.0 * 9.81 * H)
     assert np.all(P[T < 2.0] == 0.0)  # dry before the surge arrives
     assert 0.2 < P[(T > 2.4) & (T < 3.2)].max() < 20.0  # the impact, of the order of rho g H
     assert np.all(P >= 0.0)
