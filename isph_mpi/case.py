@@ -490,6 +490,10 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         if v > t["end_s"] + 1e-12 or v < t["start_s"]:
             raise CaseError(f"time.output_times_s: {v} s lies outside [start_s, end_s]; remove it or raise time.end_s")
     gravity = _number_list("fluid.gravity_m_s2", f["gravity_m_s2"], 2)
+    if math.hypot(*gravity) == 0.0:
+        # the free surface's pressure, the hydrostatic start and the wall extension need a 'down'
+        raise CaseError("fluid.gravity_m_s2: [0, 0] is not supported (the free-surface and wall conditions need "
+                        "gravity); give e.g. [0.0, -9.81]")
     opts = {}
     for k, v in s["petsc_options"].items():
         if not isinstance(v, (str, int, float, bool)):

@@ -53,7 +53,8 @@ def _run_parser(rank=0):
         prog="python -m isph_mpi",
         description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
                     "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
-        epilog="Other commands: 'python -m isph_mpi check CASE.toml', 'python -m isph_mpi bench'.")
+        epilog="Other commands: 'python -m isph_mpi check CASE.toml', 'python -m isph_mpi bench', "
+               "'python -m isph_mpi validate [--quick|--full]'.")
     p.add_argument("case", help="case file (TOML), e.g. runs/dambreak.toml")
     p.add_argument("--out", help="output folder (default output/<case name>)")
     p.add_argument("--end-time", type=float, help="override time.end_s (s)")
@@ -121,6 +122,11 @@ def _setup_logging(rank, quiet, log_file=None):
 
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "validate":
+        # a serial driver that starts mpirun itself: it must not initialise MPI
+        from .validate import main as validate_main
+
+        return validate_main(argv[1:])
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD

@@ -43,6 +43,7 @@ BAD = [
      "time.output_interval_s"),
     # 4e10 particles, 175 TB: refused from the geometry, before the lattice exists
     ("spacing_too_fine_for_memory", _edit("spacing_m = 0.00365", "spacing_m = 1e-6"), "particles.spacing_m"),
+    ("zero_gravity", _edit("gravity_m_s2 = [0.0, -9.81]", "gravity_m_s2 = [0.0, 0.0]"), "fluid.gravity_m_s2"),
     ("petsc_unknown_ksp_type", _edit("[domain]", '[solver]\npetsc_options = { ksp_type = "cgg" }\n\n[domain]'),
      "solver.petsc_options.ksp_type"),
 ]

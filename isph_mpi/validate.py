@@ -1,0 +1,414 @@
+"""``python -m isph_mpi validate [--quick | --full] [--out DIR] [--report FILE] [--ranks N]``
+
+Runs the validation cases, post-processes each with its script in ``postprocess/``, and writes
+one report: ``docs/validation.md`` (a table per case, every figure beside its reference and its
+target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` (the same rows).
+
+* ``--quick`` (default): coarse spacings, about 10 minutes on 2 cores;
+* ``--full``: the spacings the README quotes (Heinrich 2 and 1 cm, Zhou & Teng 4 mm, the dam
+  breaks at H/60), an hour or more.
+
+Each case runs as ``mpirun -n RANKS python -m isph_mpi CASE --spacing DX --end-time T`` in its
+own output folder under ``--out`` (default ``output/validation``). A run that goes unstable is a
+result, not an error: its row says where it stopped, and its partial series are still scored.
+The targets are the ones the project holds itself to (the issues' "must show"); a figure with no
+target is reported only. No safety valve is on in any case (the cases in ``runs/`` have none),
+and the counters that would reveal one (``wall_crossings``, fast particle-steps, clamped
+negative pressures) are in the table.
+
+This command starts ``mpirun`` itself, so it must not run under ``mpirun``.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+POST = ROOT / "postprocess"
+RUNS = ROOT / "runs"
+G = 9.81
+
+
+@dataclass
+class Row:
+    quantity: str
+    model: str
+    reference: str = ""
+    target: str = ""
+    ok: bool | None = None  # None: reported, no target
+
+    def as_dict(self):
+        return {k: getattr(self, k) for k in ("quantity", "model", "reference", "target", "ok")}
+
+
+@dataclass
+class Item:
+    name: str
+    title: str
+    rows: list = field(default_factory=list)
+    figures: list = field(default_factory=list)  # PNG paths
+    runs: list = field(default_factory=list)  # (label, summary dict)
+
+
+class Validation:
+    def __init__(self, out, ranks, mode, log):
+        self.out, self.ranks, self.mode, self.log = out, ranks, mode, log
+        self.mpirun = shutil.which("mpirun.mpich") or shutil.which("mpirun")
+
+    def run(self, case, label, spacing, end_s, extra=()):
+        """One case run (or its earlier output when --reuse finds it complete); its summary."""
+        folder = self.out / label
+        cmd = [self.mpirun, "-n", str(self.ranks), sys.executable, "-m", "isph_mpi", str(case), "--out", str(folder),
+               "--force", "--quiet", "--spacing", f"{spacing:.6g}", "--end-time", f"{end_s:.6g}", *extra]
+        t0 = time.time()
+        self.log(f"[validate] {label}: {' '.join(cmd[3:])}")
+        env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+        proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+        summary = {}
+        if (folder / "summary.json").is_file():
+            summary = json.loads((folder / "summary.json").read_text())
+        if proc.returncode not in (0, 3) or not summary:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise RuntimeError(f"{label}: exit {proc.returncode}: {tail[0]}")
+        self.log(f"[validate] {label}: {summary['status']} at t = {summary['t_end']:.4g} s "
+                 f"in {time.time() - t0:.0f} s")
+        return folder, summary
+
+    def post(self, script, *args):
+        cmd = [sys.executable, str(POST / script), *map(str, args)]
+        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        if proc.returncode != 0:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise RuntimeError(f"{script}: exit {proc.returncode}: {tail[0]}")
+        return proc.stdout
+
+
+# --- helpers for rows -------------------------------------------------------------------------
+def _band(value, ref, rel):
+    return abs(value - ref) <= rel * abs(ref)
+
+
+def _num(v, fmt="{:.3g}"):
+    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def health_rows(summary, end_s):
+    """Rows every run gets: how far it got, volume, crossings, fast and clamped particle-steps."""
+    steps = max(summary.get("fluid_particle_steps", 0), 1)
+    cross = summary["wall_crossings"] / steps
+    vol = summary["fluid_volume_relative_change"]
+    reached = summary["t_end"] >= end_s - 1e-9
+    rows = [
+        Row("simulated time reached (s)", f"{summary['t_end']:.3g}" + ("" if reached else
+            f" (stopped: {summary.get('failure') or summary['status']})"), "", f"{end_s:g}", reached),
+        Row("fluid volume change", f"{100 * vol:+.2f} %", "0", "within +- 0.5 %", abs(vol) < 0.005),
+        Row("wall crossings per fluid particle-step", f"{cross:.1e} ({summary['wall_crossings']})", "0",
+            "<= 1e-5", cross <= 1e-5),
+        Row(f"fluid particle-steps faster than {summary['fast_speed_m_s']:.2f} m/s",
+            f"{summary['fast_particle_steps']}", "", ""),
+        Row("negative pressures clamped (particle-steps)", f"{summary['negative_pressure_clamped_particle_steps']}",
+            "", ""),
+    ]
+    for key, name in (("speed_limited_particle_steps", "speed-limited particle-steps (safety valve)"),
+                      ("pushed_out_of_walls_and_slides", "particles pushed out of walls (safety valve)")):
+        if summary.get(key):
+            rows.append(Row(name, str(summary[key]), "0", "0", False))
+    return rows
+
+
+def _snapshots(folder):
+    sys.path.insert(0, str(POST))
+    from common import snapshots
+
+    return snapshots(folder)
+
+
+# --- the cases --------------------------------------------------------------------------------
+def still_tank(v: Validation):
+    it = Item("still_tank", "Still tank: 1 m of water at rest for 2 s (runs/hydrostatic.toml)")
+    dx = 0.02
+    folder, s = v.run(RUNS / "hydrostatic.toml", "hydrostatic", dx, 2.0)
+    t, x, d = list(_snapshots(folder))[-1]
+    fl = d["kind"] == 0
+    err = d["pressure"][fl] - 1000.0 * G * (1.0 - x[fl, 1])
+    rms = float(np.sqrt(np.mean(err ** 2)))
+    umax = float(np.hypot(*d["velocity"][fl, :2].T).max())
+    it.rows += [Row(f"RMS of p - rho g (H - y) at t = {t:g} s (Pa)", f"{rms:.2f}", "0", "< 1 Pa (1 % of rho g dx/2)",
+                    rms < 1.0),
+                Row("largest speed at the end (m/s)", f"{umax:.1e}", "0", "< 1e-3", umax < 1e-3)]
+    it.rows += health_rows(s, 2.0)
+    it.runs.append((f"dx = {dx:g} m", s))
+    return it
+
+
+def front_1x2m(v: Validation):
+    it = Item("front_1x2m", "Dam-break surge front: 1 m x 2 m column, 4 m tank (runs/dambreak_1x2m.toml)")
+    dx = 0.02 if v.mode == "quick" else 0.01
+    folder, s = v.run(RUNS / "dambreak_1x2m.toml", "dambreak_1x2m", dx, 0.3)
+    front = None
+    for t, x, d in _snapshots(folder):
+        if abs(t - 0.25) < 1e-6:
+            front = float(x[d["kind"] == 0, 0].max() + 0.5 * dx)
+    it.rows.append(Row("front at t = 0.25 s (m)", _num(front, "{:.3f}"),
+                       "1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
+                       front is not None and _band(front, 1.63, 0.02)))
+    it.rows += health_rows(s, 0.3)
+    it.runs.append((f"dx = {dx:g} m", s))
+    return it
+
+
+def koshizuka_oka(v: Validation):
+    it = Item("koshizuka_oka", "Dam break through the far-wall impact: Koshizuka & Oka (runs/dambreak.toml)")
+    a = 0.146
+    dx = a / 20 if v.mode == "quick" else a / 40
+    folder, s = v.run(RUNS / "dambreak.toml", "dambreak", dx, 1.5)
+    v.post("dambreak_front.py", folder)
+    rows = json.loads((folder / "front.json").read_text())
+    errs = [abs(r["Z"] - r["mps"]) / r["mps"] for r in rows if r["T"] <= 2.5]
+    mm = [(r["Z"] - r["martin_moyce"]) / r["martin_moyce"] for r in rows if r["martin_moyce"] and r["T"] <= 2.5]
+    it.rows += [Row("front x/a, largest error against Koshizuka & Oka's MPS, T <= 2.5", f"{100 * max(errs):.1f} %",
+                    "MPS 1996", "<= 10 %", max(errs) <= 0.10),
+                Row("front x/a against Martin & Moyce, T <= 2.5 (mean)", f"{100 * np.mean(mm):+.1f} %",
+                    "peers run 16-18 % ahead of Martin & Moyce", "")]
+    it.rows += health_rows(s, 1.5)
+    it.figures.append(folder / "front.png")
+    it.runs.append((f"dx = a/{a / dx:.0f}", s))
+    return it
+
+
+def _pressure_item(v, name, title, case, H, quick_div, measures):
+    it = Item(name, title)
+    dx = H / (quick_div if v.mode == "quick" else 60)
+    end = 8.0 * math.sqrt(H / G)
+    folder, s = v.run(RUNS / case, name, dx, end)
+    v.post("dambreak_pressure.py", folder)
+    res = json.loads((folder / "pressure.json").read_text())
+    for probe, key, label, check in measures:
+        e = res["probes"][probe][key]
+        model = e["model"][0] if isinstance(e["model"], list) else e["model"]
+        at = f" at T = {e['model'][1]:.2f}" if isinstance(e["model"], list) else ""
+        exp = e["experiment_curve"]
+        exp_v = exp[0] if isinstance(exp, list) else exp
+        ref = e["published"] if e["published"] is not None else exp_v
+        target, ok = check(model, ref) if check else ("", None)
+        it.rows.append(Row(f"{probe} {label}", _num(model, "{:.3f}") + at, _num(ref, "{:.3f}"), target, ok))
+    it.rows += health_rows(s, end)
+    it.figures.append(folder / "pressure.png")
+    it.runs.append((f"H/dx = {H / dx:.0f}", s))
+    return it
+
+
+def _rel(r):
+    return lambda m, ref: (f"+- {100 * r:.0f} %", bool(np.isfinite(m)) and _band(m, ref, r))
+
+
+def _abs(d):
+    return lambda m, ref: (f"+- {d:g}", bool(np.isfinite(m)) and abs(m - ref) <= d)
+
+
+def buchner(v: Validation):
+    return _pressure_item(v, "buchner", "Dam-break wall pressure: Buchner (2002), probe at 0.2 H "
+                          "(runs/dambreak_buchner.toml), P = p/(rho g H), T = t (g/H)^1/2",
+                          "dambreak_buchner.toml", 0.6, 30,
+                          [("p_02H", "plateau", "first-impact plateau, mean over 2.70 <= T <= 2.85", _rel(0.10)),
+                           ("p_02H", "impact_time", "impact time (P first above 0.35), T", _abs(0.1)),
+                           ("p_02H", "second_peak", "second peak, 5 <= T <= 7", None)])
+
+
+def lobovsky(v: Validation):
+    return _pressure_item(v, "lobovsky", "Dam-break wall pressure: Lobovsky et al. (2014), sensors p1 (z = 3 mm) "
+                          "and p3 (30 mm) (runs/dambreak_lobovsky.toml)", "dambreak_lobovsky.toml", 0.3, 30,
+                          [("p1", "first_rise", "first rise (P first above 0.5), T", _abs(0.05)),
+                           ("p1", "peak", "impact peak, 2.3 <= T <= 3.2", _rel(0.25)),
+                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2", None)])
+
+
+def heinrich(v: Validation):
+    it = Item("heinrich", "Heinrich (1992) free wedge: gauges at x = 3, 4, 5 m, run-up, convergence "
+              "(runs/heinrich1992.toml)")
+    spacings = (0.04, 0.02) if v.mode == "quick" else (0.02, 0.01)
+    folders = []
+    for dx in spacings:
+        folder, s = v.run(RUNS / "heinrich1992.toml", f"heinrich_{100 * dx:g}cm", dx, 3.0)
+        folders.append(folder)
+        it.runs.append((f"dx = {100 * dx:g} cm", s))
+    fine, s = folders[-1], it.runs[-1][1]
+    v.post("heinrich_plots.py", fine)
+    res = json.loads((fine / "heinrich.json").read_text())
+    sl = s["slides"][0]
+    it.rows.append(Row("wedge stop time (s)", _num(sl["stop_time_s"], "{:.3f}"), "about 1 (DESIGN.md)", "0.9-1.1",
+                       sl["stop_time_s"] is not None and 0.9 <= sl["stop_time_s"] <= 1.1))
+    it.rows.append(Row("wedge peak speed (m/s)", f"{sl['peak_speed_m_s']:.3f}", "", ""))
+    for g, c in res["crests"].items():
+        it.rows.append(Row(f"leading crest at {g.removesuffix('_eta_m')} (cm, s)",
+                           f"{_num(100 * c['eta_m'] if c['eta_m'] is not None else None, '{:.2f}')} at "
+                           f"{_num(c['t_s'], '{:.2f}')}", "", ""))
+    sp = res.get("crest_speed_over_sqrt_gh")
+    it.rows.append(Row("leading-crest speed / sqrt(g h), x = 3 to 5 m", _num(sp, "{:.3f}"), "1 (long wave)", "+- 10 %",
+                       sp is not None and abs(sp - 1) <= 0.1))
+    it.rows.append(Row("largest run-up on the 15 deg beach (m)", _num(res.get("max_runup_m"), "{:.3f}"), "", ""))
+    conv = fine / "convergence.json"
+    v.post("convergence.py", *folders, "--t-end", "3.0", "--json", conv)
+    pair = json.loads(conv.read_text())["pairs"][-1]
+    for g, c in pair["gauges"].items():
+        r = c["rms_difference_m"]
+        it.rows.append(Row(f"{g}: RMS difference {100 * spacings[0]:g} cm against {100 * spacings[1]:g} cm (mm), "
+                           "0-3 s", f"{1000 * r:.1f}", "0", "< 5", 1000 * r < 5))
+    it.rows += health_rows(s, 3.0)
+    it.figures += [fine / "heinrich_series.png", fine / "heinrich_profiles.png", fine / "convergence.png"]
+    return it
+
+
+def zhou_teng(v: Validation):
+    it = Item("zhou_teng", "Zhou & Teng (2010) Case A, NTHMP BP11: gauges g1, g2 against the record "
+              "(runs/zhou_teng_2010_case_a.toml)")
+    dx = 0.008 if v.mode == "quick" else 0.004
+    folder, s = v.run(RUNS / "zhou_teng_2010_case_a.toml", "zhou_teng", dx, 2.0)
+    ref = v.out / "zhou_teng_potential_flow"
+    proc = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", str(RUNS / "zhou_teng_2010_case_a.toml"),
+                           "--out", str(ref)], cwd=ROOT, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"potential_flow: exit {proc.returncode}: {proc.stderr.strip().splitlines()[-1:]}")
+    v.post("bp11_compare.py", folder, "--reference", ref)
+    res = json.loads((folder / "bp11.json").read_text())
+    for who, block in (("isph_mpi", res["gauges"]), ("linear potential flow", res["reference"]["gauges"])):
+        for g, c in block.items():
+            target, ok = ("<= 20 %", c["rms_over_max"] <= 0.20) if who == "isph_mpi" else ("", None)
+            it.rows.append(Row(f"{who}, {g}: RMS / max |eta| measured, 0-2 s", f"{100 * c['rms_over_max']:.0f} %",
+                               f"max |eta| = {c['max_abs_measured']:.2f} mm", target, ok))
+            for lead in ("leading_trough", "leading_crest"):
+                w = c[lead]
+                if not w or w.get("model") is None:
+                    continue
+                m, e = w["model"], w["measured"]
+                okw = (abs(m["eta"] - e["eta"]) <= 0.2 * abs(e["eta"]) and abs(m["t"] - e["t"]) <= 0.1) \
+                    if who == "isph_mpi" else None
+                it.rows.append(Row(f"{who}, {g}: {lead.replace('_', ' ')} (mm at s)",
+                                   f"{m['eta']:.2f} at {m['t']:.2f}", f"{e['eta']:.2f} at {e['t']:.2f}",
+                                   "+- 20 %, +- 0.1 s" if who == "isph_mpi" else "", okw))
+    it.rows += health_rows(s, 2.0)
+    it.figures.append(folder / "bp11_gauges.png")
+    it.runs.append((f"dx = {1000 * dx:g} mm", s))
+    return it
+
+
+ITEMS = {"still_tank": still_tank, "front_1x2m": front_1x2m, "koshizuka_oka": koshizuka_oka, "buchner": buchner,
+         "lobovsky": lobovsky, "heinrich": heinrich, "zhou_teng": zhou_teng}
+
+
+# --- the report -------------------------------------------------------------------------------
+def _machine():
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {model}"
+
+
+def _git_hash():
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return out.stdout.strip() + (" (with uncommitted changes)" if dirty else "") if out.returncode == 0 else "unknown"
+    except OSError:
+        return "unknown"
+
+
+def write_report(items, failures, report, mode, ranks, wall):
+    from . import __version__
+
+    fig_dir = report.parent / report.stem
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    mark = {True: "yes", False: "**no**", None: ""}
+    lines = [f"# Validation report ({mode})", "",
+             f"Written by `python -m isph_mpi validate --{mode}` on {datetime.date.today().isoformat()}: "
+             f"isph_mpi {__version__}, git {_git_hash()}, {ranks} MPI ranks, {_machine()}; "
+             f"{wall / 60:.0f} minutes in all. No safety valve is on in any run.", ""]
+    n_ok = sum(r.ok is True for it in items for r in it.rows)
+    n_no = sum(r.ok is False for it in items for r in it.rows)
+    lines += [f"Targets met: {n_ok} of {n_ok + n_no}.", ""]
+    for it in items:
+        lines += [f"## {it.title}", ""]
+        runs = "; ".join(f"{label}: {s['n_fluid']:,} fluid + {s['n_boundary']:,} boundary particles, "
+                         f"{s['steps']} steps, {s['wall_seconds']:.0f} s" for label, s in it.runs)
+        lines += [f"Runs: {runs}.", "", "| quantity | isph_mpi | reference | target | met |", "|---|---|---|---|---|"]
+        for r in it.rows:
+            lines.append(f"| {r.quantity} | {r.model} | {r.reference} | {r.target} | {mark[r.ok]} |")
+        lines.append("")
+        for png in it.figures:
+            if Path(png).is_file():
+                dest = fig_dir / f"{it.name}_{Path(png).name}"
+                shutil.copyfile(png, dest)
+                lines += [f"![{it.name} {Path(png).stem}]({fig_dir.name}/{dest.name})", ""]
+    for name, msg in failures:
+        lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
+    report.write_text("\n".join(lines))
+    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": _git_hash(), "wall_seconds": wall,
+            "items": {it.name: {"title": it.title, "rows": [r.as_dict() for r in it.rows]} for it in items},
+            "failures": dict(failures)}
+    report.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
+
+
+def main(argv):
+    from .cli import EXIT_BAD_INPUT
+
+    p = argparse.ArgumentParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="coarse spacings, about 10 minutes on 2 cores (default)")
+    g.add_argument("--full", action="store_true", help="the spacings the README quotes (an hour or more)")
+    p.add_argument("--out", default="output/validation", help="folder for the runs (default output/validation)")
+    p.add_argument("--report", default=str(ROOT / "docs" / "validation.md"),
+                   help="the report to write (default docs/validation.md; its PNGs go beside it)")
+    p.add_argument("--ranks", type=int, default=min(2, os.cpu_count() or 1), help="MPI ranks per run (default 2)")
+    p.add_argument("--only", nargs="+", choices=sorted(ITEMS), help="run only these items")
+    p.error = lambda m: (print(f"isph_mpi validate: error: {m}; see --help", file=sys.stderr),
+                         sys.exit(EXIT_BAD_INPUT))
+    args = p.parse_args(argv)
+    if int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1:
+        p.error("validate starts mpirun itself: run it as 'python -m isph_mpi validate', not under mpirun")
+    if not 1 <= args.ranks <= (os.cpu_count() or 1):
+        p.error(f"--ranks {args.ranks}: between 1 and the {os.cpu_count()} cores of this machine")
+    if not (shutil.which("mpirun.mpich") or shutil.which("mpirun")):
+        p.error("no mpirun on PATH: run tools/setup.sh (it installs MPICH)")
+    if not POST.is_dir():
+        p.error(f"the post-processing scripts are not at {POST}: run validate from a source checkout")
+    out, report = Path(args.out), Path(args.report)
+    for path, key in ((out, "--out"), (report.parent, "--report")):
+        if path.exists() and not path.is_dir():
+            p.error(f"{key} {path}: is a file; name a folder")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            p.error(f"{key} {path}: cannot be created ({e.strerror})")
+    mode = "full" if args.full else "quick"
+    v = Validation(out, args.ranks, mode, lambda m: print(m, flush=True))
+    t0 = time.time()
+    items, failures = [], []
+    for name in args.only or ITEMS:
+        try:
+            items.append(ITEMS[name](v))
+        except RuntimeError as e:
+            failures.append((name, str(e)))
+            print(f"[validate] {name}: failed: {e}", flush=True)
+    write_report(items, failures, report, mode, args.ranks, time.time() - t0)
+    n_no = sum(r.ok is False for it in items for r in it.rows)
+    print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
+    return 1 if failures else 0
