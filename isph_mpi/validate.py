@@ -110,10 +110,12 @@ def health_rows(summary, end_s):
     steps = max(summary.get("fluid_particle_steps", 0), 1)
     cross = summary["wall_crossings"] / steps
     vol = summary["fluid_volume_relative_change"]
-    reached = summary["t_end"] >= end_s - 1e-9
+    reached = summary["status"] == "completed" and summary["t_end"] >= end_s * (1 - 1e-5)
+    why = summary.get("failure") or {}
+    why = why.get("message", str(why)).split(" at step")[0] if isinstance(why, dict) else str(why)
     rows = [
-        Row("simulated time reached (s)", f"{summary['t_end']:.3g}" + ("" if reached else
-            f" (stopped: {summary.get('failure') or summary['status']})"), "", f"{end_s:g}", reached),
+        Row("simulated time reached (s)", f"{summary['t_end']:.4g}" + ("" if reached else f" (stopped: {why})"), "",
+            f"{end_s:.4g}", reached),
         Row("fluid volume change", f"{100 * vol:+.2f} %", "0", "within +- 0.5 %", abs(vol) < 0.005),
         Row("wall crossings per fluid particle-step", f"{cross:.1e} ({summary['wall_crossings']})", "0",
             "<= 1e-5", cross <= 1e-5),
@@ -154,18 +156,36 @@ def still_tank(v: Validation):
     return it
 
 
+# PySPH's standard WCSPH (its dam_break_2d example: alpha = 0.1, c0 = 10 sqrt(2 g H), h = 1.3 dx) on
+# the same case at dx = 2 cm, run on the development machine: the largest count of fluid particles
+# faster than 8.9 m/s in the 0.05 s snapshots after the impact, and when (helper run, PySPH 1.0b2)
+PYSPH_WCSPH_2CM = "PySPH WCSPH, dx = 2 cm: 83 (t = 0.80 s), up to 21 m/s"
+
+
 def front_1x2m(v: Validation):
-    it = Item("front_1x2m", "Dam-break surge front: 1 m x 2 m column, 4 m tank (runs/dambreak_1x2m.toml)")
+    it = Item("front_1x2m", "Dam break, 1 m x 2 m column in a 4 m tank (runs/dambreak_1x2m.toml): the surge "
+              "front, then the far-wall impact at 0.65 s")
     dx = 0.02 if v.mode == "quick" else 0.01
-    folder, s = v.run(RUNS / "dambreak_1x2m.toml", "dambreak_1x2m", dx, 0.3)
-    front = None
+    end = 1.0
+    folder, s = v.run(RUNS / "dambreak_1x2m.toml", "dambreak_1x2m", dx, end)
+    front, n_fast, t_fast, u_max = None, 0, None, 0.0
+    ritter = 2.0 * math.sqrt(G * 2.0)
     for t, x, d in _snapshots(folder):
+        fl = d["kind"] == 0
         if abs(t - 0.25) < 1e-6:
-            front = float(x[d["kind"] == 0, 0].max() + 0.5 * dx)
+            front = float(x[fl, 0].max() + 0.5 * dx)
+        if t > 0.65 + 1e-9:
+            speed = np.hypot(*d["velocity"][fl, :2].T)
+            u_max = max(u_max, float(speed.max()))
+            if int(np.sum(speed > ritter)) > n_fast or t_fast is None:
+                n_fast, t_fast = int(np.sum(speed > ritter)), t
     it.rows.append(Row("front at t = 0.25 s (m)", _num(front, "{:.3f}"),
                        "1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
                        front is not None and _band(front, 1.63, 0.02)))
-    it.rows += health_rows(s, 0.3)
+    it.rows.append(Row(f"most fluid particles faster than 2 sqrt(g H) = {ritter:.2f} m/s in a snapshot after the "
+                       "impact (0.65 s)", f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
+                       PYSPH_WCSPH_2CM if dx == 0.02 else "", "<= 20", n_fast <= 20))
+    it.rows += health_rows(s, end)
     it.runs.append((f"dx = {dx:g} m", s))
     return it
 
@@ -275,7 +295,7 @@ def heinrich(v: Validation):
 def zhou_teng(v: Validation):
     it = Item("zhou_teng", "Zhou & Teng (2010) Case A, NTHMP BP11: gauges g1, g2 against the record "
               "(runs/zhou_teng_2010_case_a.toml)")
-    dx = 0.008 if v.mode == "quick" else 0.004
+    dx = 0.007 if v.mode == "quick" else 0.004
     folder, s = v.run(RUNS / "zhou_teng_2010_case_a.toml", "zhou_teng", dx, 2.0)
     ref = v.out / "zhou_teng_potential_flow"
     proc = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", str(RUNS / "zhou_teng_2010_case_a.toml"),

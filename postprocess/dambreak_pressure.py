@@ -130,6 +130,11 @@ def main():
         ax.plot(ref[:, 0], ref[:, 1], "o", ms=3, mfc="none", label="experiment")
         ax.set_ylabel(f"{probe}: p / (rho g H)")
         ax.set_xlim(0, min(float(T.max()), 8.0))
+        top = 2.0 * float(ref[:, 1].max())
+        if np.nanmax(P) > top:  # impact spikes would flatten the comparison: clip, and say so
+            ax.set_ylim(min(0.0, float(np.nanmin(P))), top)
+            ax.text(0.99, 0.95, f"clipped: model peaks up to {np.nanmax(P):.1f}", transform=ax.transAxes,
+                    ha="right", va="top", fontsize=8)
         ax.legend(loc="upper left", fontsize=8)
     axes[-1, 0].set_xlabel("t (g/H)^1/2")
     fig.tight_layout()

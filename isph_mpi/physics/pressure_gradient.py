@@ -44,7 +44,26 @@ behind the wall line by 0.5 s against 0), the symmetric form (6.6), the surface 
 form) or with the corrected difference (4.5); against the defaults: the contact term between
 fluid pairs only, without the wall points' extended pressure (5.2), ``surface_pressure =
 "zero"`` (5.9), no negative-pressure clamp (5.7). It does not fall with refinement: 6.1 m/s at
-a/80 (6.9 13 ms later), 5.7 at a/40 with CFL 0.1. See the README's Known limitations.
+a/80 (6.9 13 ms later), 5.7 at a/40 with CFL 0.1. See the README's Limitations.
+
+On the 1 m x 2 m column at dx = 2 cm (the surge arrives at 7.1 m/s; fastest particle 14.8 m/s at
+0.70 s, 93-99 particles faster than 2 sqrt(gH) = 8.9 m/s at 0.80 s), also tried and withdrawn:
+no first-moment correction of the Laplacian (13.9 m/s), no density relaxation (15.4), an
+artificial viscosity alpha = 0.05 (12.7 m/s; still 46-76 particles above 8.9 m/s), no shifting
+(worse: noisy before the impact), the Neumann velocity of each wall point averaged over its
+fluid neighbours instead of each fluid particle's own (the still tank's bottom row then grows an
+odd-even mode to 0.03 m/s in 2 s; capped at the particle's own value, 14.1 m/s), the whole
+relative velocity in the Neumann pairs of a tank's corner particles instead of its part along
+the bisector (15.1), and a weak compressibility term ``(p - p^n)/(rho0 c^2 dt^2)`` on the
+diagonal with c = 44 m/s (Kondo & Koshizuka 2011 style; the pressure then rings, 15.3 m/s).
+What the measurements point to instead is the impact itself. A 10 cm slab of water thrown at
+2 m/s against a wall without gravity (an exact steady answer: a jet up the wall at the same
+2 m/s) gives a steady jet at 1.06 U, but the first particles up the wall reach 2.2 U: the
+velocity at the corner where a free surface meets the wall at impact is singular in
+incompressible flow (Cooker & Peregrine 1995: logarithmic for a flat face), and from 2 to 1 cm
+the fastest particle of the 1 m x 2 m case rises by 3.1 m/s, as (2 U / pi) ln 2 = 3.1 m/s
+predicts. PySPH's weakly compressible WCSPH on the same case at 2 cm (its standard dam-break
+scheme) gives the same spike: 11.9 m/s at 0.70 s, up to 83 particles above 8.9 m/s at 0.80 s.
 """
 import numba as nb
 import numpy as np
