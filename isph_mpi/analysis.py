@@ -28,6 +28,21 @@ def rms(a):
     return float(np.sqrt(np.mean(a * a))) if len(a) else float("nan")
 
 
+def r_squared(model, measured):
+    """Coefficient of determination of a model series against a measured one on the same
+    times: ``R^2 = 1 - SS_res/SS_tot``, ``SS_res = sum (model - measured)^2``, ``SS_tot =
+    sum (measured - mean(measured))^2``, over the samples where both are finite. 1 is a perfect
+    match, 0 no better than the record's mean, negative worse. Zhou & Teng (2010), Table 3, score
+    their models at gauge g2 by it."""
+    m, d = np.asarray(model, dtype=float), np.asarray(measured, dtype=float)
+    ok = np.isfinite(m) & np.isfinite(d)
+    m, d = m[ok], d[ok]
+    ss_tot = float(np.sum((d - d.mean()) ** 2)) if len(d) else 0.0
+    if ss_tot == 0.0:
+        return float("nan")
+    return 1.0 - float(np.sum((m - d) ** 2)) / ss_tot
+
+
 def first_crest_above(t, eta, threshold=0.005):
     """Time and height of the first local maximum above ``threshold`` (m), or (None, None): the
     Heinrich leading crest. :func:`leading_waves` is the scale-free measure for small waves."""
@@ -67,7 +82,8 @@ def leading_waves(t, eta, fraction=0.3):
 def compare_gauge(t_data, eta_data, t_model, eta_model, t_range):
     """Errors of a model gauge against a measured one over ``t_range`` (same units).
 
-    Returns a dict: RMS of (model - measured), its ratio to the largest measured |eta|, and for
+    Returns a dict: RMS of (model - measured), its ratio to the largest measured |eta|, the
+    coefficient of determination ``r2`` (:func:`r_squared`) at the measured times, and for
     the leading trough and crest the measured and modelled (time, eta), the amplitude error
     relative to the measured amplitude and the time error.
     """
@@ -75,7 +91,7 @@ def compare_gauge(t_data, eta_data, t_model, eta_model, t_range):
     td, ed = t_data[sel], eta_data[sel]
     em = on_times(t_model, eta_model, td)
     peak = float(np.max(np.abs(ed)))
-    res = {"rms": rms(em - ed), "max_abs_measured": peak}
+    res = {"rms": rms(em - ed), "max_abs_measured": peak, "r2": r_squared(em, ed)}
     res["rms_over_max"] = res["rms"] / peak if peak > 0 else float("nan")
     msel = (t_model >= t_range[0] - 1e-9) & (t_model <= t_range[1] + 1e-9)
     wd = leading_waves(td, ed)

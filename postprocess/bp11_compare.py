@@ -1,15 +1,26 @@
 """Compare a Zhou & Teng (2010) Case A run with the NTHMP BP11 measurements.
 
     python postprocess/bp11_compare.py OUTPUT_DIR [--data DIR] [--t-end 2.0] [--reference DIR]
+                                       [--record-offset SECONDS]
 
 Reads OUTPUT_DIR/gauges.csv (gauges g1, g2) and slide.csv, and the measured records
 W080518_05B.dat (gauges, mm) and S0518_05B.dat (slide displacement, mm) from
 tests/data/nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide/Case_A. Prints, per gauge, the RMS
-of (model - measured) over 0 <= t <= t_end, its ratio to the gauge's largest measured |eta|,
-and the leading trough and crest (measured and modelled amplitude and time); writes them to
+of (model - measured) over 0 <= t <= t_end, its ratio to the gauge's largest measured |eta|, the
+coefficient of determination R^2 of the model against the record over the same window, and the
+leading trough and crest (measured and modelled amplitude and time); writes them to
 OUTPUT_DIR/bp11.json and draws OUTPUT_DIR/bp11_gauges.png (gauges and slide motion with data).
 The issue's acceptance: RMS <= 20 % of max |eta|, leading trough and crest within 20 % in
-amplitude and 0.1 s in time.
+amplitude and 0.1 s in time; the paper's best model reaches R^2 = 0.931 at g2 (Table 3).
+
+Clocks: the model's t = 0 is the release, as in the slide record S0518_05B.dat. The gauge
+record is compared with the model at t = file time + ``--record-offset`` (the record shifted
+later by the offset). The default, 0.064 s, is the alignment in which Zhou & Teng (2010) draw
+the Case A record in their Fig. 7a and score their models (read from the figure's vector data:
+tests/data/nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide/SOURCE.md). bp11.json holds the
+scores in the chosen alignment (``gauges``) and, under ``alignments``, in both the file's own
+clock (``file``, offset 0) and the published one (``published``), for the run and for the
+``--reference`` model alike.
 
 Two diagnostics go with it (never applied to the figures above):
 * timing: the shift of the model series that minimises its RMS error ("best shift"), per gauge;
@@ -36,22 +47,40 @@ BP11 = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A"
 GAUGES = ("g1", "g2")
 PIV_X_M = 0.1614 / np.tan(np.radians(10.0))  # the section where the still depth is 161.4 mm
 PIV_Z_M = (-0.023144, -0.050247, -0.079349, -0.10845, -0.13755)  # readme_080518_05B.txt
+# Zhou & Teng (2010) Fig. 7a draws W080518_05B.dat at the file's time + 0.064 s (+-0.005 s), the
+# release 0.064 s before the file's t = 0 (SOURCE.md of the data): the published alignment
+RECORD_OFFSET_S = 0.064
 
 
-def compare(out_dir, data_dir=BP11, t_end=2.0):
-    """The comparison as a dict (also used by the tests)."""
-    out_dir, data_dir = Path(out_dir), Path(data_dir)
-    w = np.loadtxt(next(data_dir.glob("W*.dat")))
-    names, g = read_series(out_dir / "gauges.csv")
-    res = {"t_range_s": [0.0, t_end], "gauges": {}}
+def compare_gauges(out_dir, data_dir=BP11, t_end=2.0, record_offset=RECORD_OFFSET_S):
+    """Scores of gauges g1 and g2 of ``out_dir`` against the record whose times are shifted by
+    ``record_offset`` (s): a dict gauge -> :func:`isph_mpi.analysis.compare_gauge` plus the
+    best-shift diagnostic."""
+    w = np.loadtxt(next(Path(data_dir).glob("W*.dat")))
+    t_rec = w[:, 0] + record_offset
+    names, g = read_series(Path(out_dir) / "gauges.csv")
+    out = {}
     for k, name in enumerate(GAUGES):
-        col = names.index(f"{name}_eta_m")
-        c = compare_gauge(w[:, 0], w[:, k + 1], g[:, 0], 1000.0 * g[:, col], (0.0, t_end))
+        eta = 1000.0 * g[:, names.index(f"{name}_eta_m")]
+        c = compare_gauge(t_rec, w[:, k + 1], g[:, 0], eta, (0.0, t_end))
         c["units"] = "mm"
-        c["best_shift_s"], c["rms_at_best_shift"] = best_shift(w[:, 0], w[:, k + 1], g[:, 0], 1000.0 * g[:, col],
-                                                              (0.0, t_end))
-        res["gauges"][name] = c
-    return res
+        c["best_shift_s"], c["rms_at_best_shift"] = best_shift(t_rec, w[:, k + 1], g[:, 0], eta, (0.0, t_end))
+        out[name] = c
+    return out
+
+
+def compare(out_dir, data_dir=BP11, t_end=2.0, record_offset=RECORD_OFFSET_S):
+    """The comparison as a dict (also used by the tests): ``gauges`` scored with the record
+    shifted by ``record_offset``, and ``alignments`` with the scores at offset 0 (``file``), at
+    the published offset (``published``) and, if it is neither, at the one given (``given``)."""
+    offsets = {"file": 0.0, "published": RECORD_OFFSET_S}
+    if record_offset not in offsets.values():
+        offsets["given"] = record_offset
+    alignments = {name: {"record_offset_s": off, "gauges": compare_gauges(out_dir, data_dir, t_end, off)}
+                  for name, off in offsets.items()}
+    chosen = next(a for a in alignments.values() if a["record_offset_s"] == record_offset)
+    return {"t_range_s": [0.0, t_end], "record_offset_s": record_offset, "gauges": chosen["gauges"],
+            "alignments": alignments}
 
 
 def model_piv(out_dir):
@@ -108,12 +137,23 @@ def _label(folder):
 
 
 def _report(res):
+    print(f"gauge record at file time + {res['record_offset_s']:g} s:")
     for name, c in res["gauges"].items():
-        print(f"{name}: RMS {c['rms']:.2f} mm = {100 * c['rms_over_max']:.0f} % of max |eta| {c['max_abs_measured']:.2f} mm")
+        print(f"{name}: RMS {c['rms']:.2f} mm = {100 * c['rms_over_max']:.0f} % of max |eta| {c['max_abs_measured']:.2f} mm;"
+              f" R^2 {c['r2']:.3f}")
         print(f"    leading trough: {_fmt(c['leading_trough'])}")
         print(f"    leading crest:  {_fmt(c['leading_crest'])}")
         print(f"    (diagnostic) best shift: the model is {c['best_shift_s']:+.3f} s late; RMS then "
               f"{c['rms_at_best_shift']:.2f} mm = {100 * c['rms_at_best_shift'] / c['max_abs_measured']:.0f} %")
+    for key, a in res["alignments"].items():
+        if a["record_offset_s"] == res["record_offset_s"]:
+            continue
+        print(f"  in the {key} alignment (file time + {a['record_offset_s']:g} s):")
+        for name, c in a["gauges"].items():
+            tr, cr = c["leading_trough"], c["leading_crest"]
+            waves = "; ".join(f"{w} {100 * e['amplitude_error']:+.0f} % / {e['time_error_s']:+.3f} s"
+                              for w, e in (("trough", tr), ("crest", cr)) if "amplitude_error" in e)
+            print(f"    {name}: RMS {100 * c['rms_over_max']:.0f} %, R^2 {c['r2']:.3f}" + (f"; {waves}" if waves else ""))
 
 
 def main():
@@ -122,12 +162,16 @@ def main():
     p.add_argument("--data", default=str(BP11))
     p.add_argument("--t-end", type=float, default=2.0)
     p.add_argument("--reference", default=None, help="a second output folder with gauges.csv, drawn and scored too")
+    p.add_argument("--record-offset", type=float, default=RECORD_OFFSET_S, metavar="SECONDS",
+                   help="compare the model at t with the gauge record at file time t - SECONDS (default "
+                        f"{RECORD_OFFSET_S}: the alignment of Zhou & Teng 2010, Fig. 7a; 0: the file's own clock)")
     args = p.parse_args()
     out = Path(args.out)
-    res = compare(out, args.data, args.t_end)
+    res = compare(out, args.data, args.t_end, args.record_offset)
     _report(res)
     if args.reference:
-        res["reference"] = {"folder": str(args.reference), **compare(args.reference, args.data, args.t_end)}
+        res["reference"] = {"folder": str(args.reference),
+                            **compare(args.reference, args.data, args.t_end, args.record_offset)}
         print(f"reference {args.reference}:")
         _report(res["reference"])
     piv = None
@@ -168,7 +212,8 @@ def main():
     fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for k, name in enumerate(GAUGES):
         ax = axes[k]
-        ax.plot(w[:, 0], w[:, k + 1], "k.", ms=4, label="Zhou & Teng (2010)")
+        ax.plot(w[:, 0] + args.record_offset, w[:, k + 1], "k.", ms=4,
+                label=f"Zhou & Teng (2010), file time + {args.record_offset:g} s")
         ax.plot(g[:, 0], 1000 * g[:, names.index(f"{name}_eta_m")], "C0-", label="isph_mpi")
         if args.reference:
             ax.plot(rg[:, 0], 1000 * rg[:, rn.index(f"{name}_eta_m")], "C1--", label=_label(args.reference))

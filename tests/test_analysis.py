@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from isph_mpi.analysis import best_shift, rms
+from isph_mpi.analysis import best_shift, compare_gauge, r_squared, rms
 from isph_mpi.physics.indicator import shepard_average
 from isph_mpi.physics.kernels import CUBIC_SPLINE
 
@@ -15,6 +15,19 @@ def test_best_shift_recovers_a_known_delay():
     s, err = best_shift(t, data, t_model, model, (0.0, 1.8))
     assert s == pytest.approx(0.075, abs=0.0026)
     assert err < 0.05 * rms(data)
+
+
+def test_r_squared_by_hand():
+    """measured 1, 2, 3, 4 (mean 2.5, SS_tot = 5), model 1, 2, 3, 5 (SS_res = 1): R^2 = 0.8; a
+    sample the model does not cover (NaN) is left out; the record's mean scores 0."""
+    d = np.array([1.0, 2.0, 3.0, 4.0])
+    assert r_squared([1.0, 2.0, 3.0, 5.0], d) == pytest.approx(0.8, abs=1e-15)
+    assert r_squared([1.0, 2.0, 3.0, 5.0, np.nan], [*d, 7.0]) == pytest.approx(0.8, abs=1e-15)
+    assert r_squared(np.full(4, 2.5), d) == 0.0
+    assert np.isnan(r_squared([1.0, 2.0], [3.0, 3.0]))  # a flat record: undefined
+    # compare_gauge scores at the measured times, the model interpolated onto them
+    c = compare_gauge(np.arange(4.0), d, np.array([0.0, 2.0, 3.0]), np.array([1.0, 3.0, 5.0]), (0.0, 3.0))
+    assert c["r2"] == pytest.approx(0.8, abs=1e-15)
 
 
 def test_shepard_average_is_exact_for_constant_and_linear_fields_on_a_lattice():

@@ -4,12 +4,15 @@ test_paraview.py). The runs are coarse and short, so the figures are loose: they
 scripts measure the right things, not how good the model is (the validation tests do)."""
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_isph, run_script
+from conftest import DATA, ROOT, run_isph, run_script
 from isph_mpi.analysis import read_series
 from isph_mpi.case import load_case
 from test_paraview import check_png
@@ -87,8 +90,9 @@ def test_dambreak_front(tmp_path):
 @pytest.mark.serial
 def test_bp11_compare(tmp_path):
     """On the flume cut at x = 1.6 m, a third of the water: no wave gets there and back to the
-    gauges (x = 0.62 and 1.13 m) by 0.3 s."""
-    t_end = 0.3  # the measured leading trough over the slide (g1): -3.9 mm at 0.30 s
+    gauges (x = 0.62 and 1.13 m) by 0.3 s. Scored in the published alignment (the record at file
+    time + 0.064 s) and in the file's own clock, the run and the potential-flow reference alike."""
+    t_end = 0.3  # the measured leading trough over the slide (g1): -3.9 mm at file time 0.30 s
     text = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
     for old, new in (("[1.98495, -0.35], [3.5, -0.35], [3.5, 0.2]]", "[1.6, -0.28213], [1.6, 0.2]]"),
                      ("box_m = [0.0, 3.5, -0.35, 0.0]", "box_m = [0.0, 1.6, -0.35, 0.0]")):
@@ -97,15 +101,34 @@ def test_bp11_compare(tmp_path):
     case = tmp_path / "zhou_teng_short.toml"
     case.write_text(text)
     out = _run(tmp_path, case, "--spacing", "0.007", "--end-time", str(t_end))
-    _script("bp11_compare.py", out, "--t-end", str(t_end))
+    ref = tmp_path / "potential_flow"
+    r = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", case, "--out", ref, "--end-time", str(t_end)],
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    _script("bp11_compare.py", out, "--t-end", str(t_end), "--reference", ref)
     res = json.loads((out / "bp11.json").read_text())
     assert res["t_range_s"] == [0.0, t_end] and set(res["gauges"]) == {"g1", "g2"}
-    g1 = res["gauges"]["g1"]
+    assert res["record_offset_s"] == 0.064
+    for model in (res, res["reference"]):
+        al = model["alignments"]
+        assert set(al) == {"file", "published"}
+        assert al["file"]["record_offset_s"] == 0.0 and al["published"]["record_offset_s"] == 0.064
+        assert model["gauges"] == al["published"]["gauges"]  # the default: the published alignment
+        for a in al.values():
+            for g in a["gauges"].values():
+                assert g["r2"] <= 1.0 and math.isfinite(g["r2"])
+    w = np.loadtxt(DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A" / "W080518_05B.dat")
+    for name, off in (("file", 0.0), ("published", 0.064)):  # the record shifted later by the offset
+        window = (w[:, 0] + off >= 0.0) & (w[:, 0] + off <= t_end + 1e-9)
+        assert res["alignments"][name]["gauges"]["g1"]["max_abs_measured"] == pytest.approx(
+            np.max(np.abs(w[window, 1])), rel=1e-12)
+    g1 = res["alignments"]["file"]["gauges"]["g1"]
     assert g1["units"] == "mm" and g1["max_abs_measured"] == pytest.approx(3.9, abs=0.3)
     assert 0.0 < g1["rms"] < 1.5 and g1["rms_over_max"] == pytest.approx(g1["rms"] / g1["max_abs_measured"])
     trough = g1["leading_trough"]
     assert trough["measured"][1] == pytest.approx(-3.9, abs=0.3)
     assert trough["model"] is not None and -8.0 < trough["model"][1] < -1.5  # the water over the slide drops
+    assert g1["r2"] > 0.0  # the drop over the slide, in the file's clock too
     assert abs(res["gauges"]["g2"]["rms"]) < 3.0
     piv = res["piv"]
     assert piv["x_m"] == pytest.approx(0.915, abs=0.001) and piv["n_snapshots"] == round(t_end / 0.05) + 1
