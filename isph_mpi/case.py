@@ -40,7 +40,7 @@ class Slide:
     density_kg_m3: float
     motion: str
     friction_coefficient: float
-    stop_distance_m: float
+    stop_distance_m: float  # math.inf when the motion ends otherwise (table, quadratic, stop_time_s)
     added_mass_coefficient: float
     terminal_velocity_m_s: float
     table: tuple  # ((t...), (s...)) for motion = "table"
@@ -49,6 +49,9 @@ class Slide:
     density_ratio: float
     table_interpolation: str = "pchip"
     fill: str = "layers"
+    acceleration_m_s2: float = 0.0  # motion = "quadratic": s = a t^2/2 ...
+    accelerate_until_s: float = 0.0  # ... for t <= t_s
+    stop_time_s: float | None = None  # a prescribed motion comes to rest then (the braking is computed)
 
 
 @dataclass(frozen=True)
@@ -288,6 +291,7 @@ SCHEMA = {
         "beach_m": (list, [], lambda v: len(v) in (0, 2), "two points [[x0, y0], [x1, y1]] along the beach"),
     },
 }
+MOTIONS = ("free", "lncosh", "table", "quadratic")
 ARRAY_SCHEMA = {
     "walls": {
         "name": (str, REQUIRED, None, "a name"),
@@ -299,10 +303,13 @@ ARRAY_SCHEMA = {
         "polygon_m": (list, REQUIRED, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
         "direction": (list, REQUIRED, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
         "density_kg_m3": (float, REQUIRED, _pos, "the slide's density in kg/m3, e.g. 2000"),
-        "motion": (str, REQUIRED, lambda v: v in ("free", "lncosh", "table"), "\"free\", \"lncosh\" or \"table\""),
+        "motion": (str, REQUIRED, lambda v: v in MOTIONS, "\"free\", \"lncosh\", \"table\" or \"quadratic\""),
         "friction_coefficient": (float, 0.0, _nonneg, "a Coulomb friction coefficient >= 0"),
-        "stop_distance_m": (float, REQUIRED, _pos, "the travel in m after which the slide stops"),
+        "stop_distance_m": (float, None, _pos, "the travel in m after which the slide stops"),
+        "stop_time_s": (float, None, _pos, "the time in s at which a prescribed slide comes to rest"),
         "stop_deceleration_m_s2": (float, 10.0, _nonneg, "the braking deceleration before the stop, m/s2 (0: instant)"),
+        "acceleration_m_s2": (float, 0.0, _nonneg, "a > 0 in m/s2 of motion = \"quadratic\" (s = a t^2/2)"),
+        "accelerate_until_s": (float, 0.0, _nonneg, "t_s > 0 in s, the end of the acceleration of motion = \"quadratic\""),
         "added_mass_coefficient": (float, 1.0, _nonneg, "C_m >= 0 of the ln cosh law"),
         "terminal_velocity_m_s": (float, 0.0, _nonneg, "u_t > 0 in m/s for motion = \"lncosh\""),
         "table_file": (str, "", None, "a two-column file (t in s, s in m), relative to the case file"),
@@ -392,6 +399,48 @@ def _table_file(key, name, case_path):
     return arr[:, :2].tolist()
 
 
+def _check_stop(where, d, given, table):
+    """How a slide's motion ends: one of the stop keys, never two that decide the same thing.
+
+    * ``free``: at ``stop_distance_m`` (required; its forces decide when).
+    * ``lncosh``: at ``stop_distance_m`` or at ``stop_time_s`` (one of them: the law never ends by
+      itself), braking at ``stop_deceleration_m_s2``.
+    * ``table`` and ``quadratic``: the law ends at the table's last time or at ``accelerate_until_s``
+      and the slide brakes to rest from there, at ``stop_deceleration_m_s2`` or so that it is at rest
+      at ``stop_time_s`` (the deceleration is then computed, so the two are not given together);
+      ``stop_distance_m`` is optional, a travel at which it stops at once, and not given with
+      ``stop_time_s``.
+    """
+    motion, t_stop = d["motion"], d["stop_time_s"]
+    if motion == "free":
+        if t_stop is not None:
+            raise CaseError(f"{where}.stop_time_s: a free slide's forces decide when it stops; "
+                            f"remove stop_time_s and give stop_distance_m")
+        if d["stop_distance_m"] is None:
+            raise CaseError(f"{where}.stop_distance_m: missing required key for motion = \"free\"; "
+                            f"add stop_distance_m = the travel in m after which the slide stops")
+        return
+    if t_stop is not None and d["stop_distance_m"] is not None:
+        raise CaseError(f"{where}.stop_time_s: conflicts with stop_distance_m (both say where the motion ends); "
+                        f"give only one of them")
+    if motion == "lncosh":
+        if t_stop is None and d["stop_distance_m"] is None:
+            raise CaseError(f"{where}.stop_distance_m: motion = \"lncosh\" never ends by itself; "
+                            f"add stop_distance_m (m) or stop_time_s (s)")
+        return
+    if t_stop is None:
+        return
+    if "stop_deceleration_m_s2" in given:
+        raise CaseError(f"{where}.stop_deceleration_m_s2: conflicts with stop_time_s (the braking that ends "
+                        f"the {motion} motion at rest at stop_time_s is computed); give only one of them")
+    t_end, what = (table[0][-1], "the table's last time") if motion == "table" else \
+        (d["accelerate_until_s"], "accelerate_until_s")
+    if t_stop <= t_end:
+        raise CaseError(f"{where}.stop_time_s: {t_stop:g} s is not after {what} ({t_end:g} s), where the "
+                        f"braking starts; give a later time, or remove it and set stop_deceleration_m_s2 = 0 "
+                        f"to stop there at once")
+
+
 def load_case(path) -> Case:
     """Read and validate a case file. Raises :class:`CaseError` with one line on any problem."""
     path = Path(path)
@@ -468,11 +517,17 @@ def parse_case(text: str, path: Path | None = None) -> Case:
             table = (tuple(ts), tuple(ss))
         if d["motion"] == "lncosh" and d["terminal_velocity_m_s"] <= 0:
             raise CaseError(f"{where}.terminal_velocity_m_s: needed (> 0) for motion = \"lncosh\"")
+        if d["motion"] == "quadratic":
+            for key in ("acceleration_m_s2", "accelerate_until_s"):
+                if d[key] <= 0:
+                    raise CaseError(f"{where}.{key}: needed (> 0) for motion = \"quadratic\"; give {ARRAY_SCHEMA['slides'][key][3]}")
+        _check_stop(where, d, tab, table)
         rho_f = sec["fluid"]["density_kg_m3"]
         slides.append(Slide(d["name"], poly, direction, d["density_kg_m3"], d["motion"], d["friction_coefficient"],
-                            d["stop_distance_m"], d["added_mass_coefficient"], d["terminal_velocity_m_s"], table,
-                            d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
-                            d["table_interpolation"], d["fill"]))
+                            d["stop_distance_m"] or math.inf, d["added_mass_coefficient"], d["terminal_velocity_m_s"],
+                            table, d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
+                            d["table_interpolation"], d["fill"], d["acceleration_m_s2"], d["accelerate_until_s"],
+                            d["stop_time_s"]))
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
 

@@ -220,9 +220,9 @@ def from_case(case, dx_m=0.005, n_layers=16, min_depth_m=0.001):
     from .case import CaseError
     from .slide import SlideMotion
 
-    if len(case.slides) != 1 or case.slides[0].motion not in ("table", "lncosh"):
+    if len(case.slides) != 1 or case.slides[0].motion not in ("table", "lncosh", "quadratic"):
         raise CaseError("slides: the potential-flow reference needs exactly one slide with a prescribed "
-                        "motion (motion = \"table\" or \"lncosh\")")
+                        "motion (motion = \"table\", \"lncosh\" or \"quadratic\")")
     spec = case.slides[0]
     x0, x1 = min(w.box_m[0] for w in case.water), max(w.box_m[1] for w in case.water)
     fine = np.linspace(x0, x1, 20001)

@@ -8,12 +8,19 @@ Motions
 -------
 * ``lncosh``: ``s = s0 ln cosh(t/t0)``, ``t0 = u_t/a0``, ``s0 = u_t^2/a0``,
   ``a0 = g sin(theta) (gamma - 1)/(gamma + C_m)`` (Watts 1998; Grilli & Watts 2005), braking at
-  ``stop_deceleration_m_s2`` so that it comes to rest at ``stop_distance_m`` (0: instant stop).
+  ``stop_deceleration_m_s2`` so that it comes to rest at ``stop_distance_m`` or at
+  ``stop_time_s`` (0: instant stop there).
 * ``table``: displacement against time from a two-column file or an inline list, interpolated
   by a monotone cubic (PCHIP, the default: continuous velocity, bounded acceleration, no overshoot
   of noisy measured tables) or linearly (``table_interpolation``); velocity and acceleration are
-  the interpolant's derivatives. After the table's last time the slide brakes to rest at
-  ``stop_deceleration_m_s2`` from its last velocity (0: it stops there at once).
+  the interpolant's derivatives.
+* ``quadratic``: ``s = a t^2/2`` for ``t <= t_s`` (``acceleration_m_s2``, ``accelerate_until_s``),
+  the constant acceleration by which Zhou & Teng (2010) describe their driven slide and force
+  their models.
+* After a table's last time or after ``t_s`` the slide brakes to rest from its last velocity, at
+  ``stop_deceleration_m_s2`` (0: it stops there at once) or at the deceleration that brings it to
+  rest at ``stop_time_s``. A prescribed slide that reaches ``stop_distance_m``, if given, stops
+  there at once.
 * ``free``: ``m s'' = m g sin(theta) - F_friction + F_fluid . t_hat`` with Coulomb friction
   ``mu N``, ``N = m g cos(theta) - F_fluid . n_hat >= 0`` (``n_hat`` the incline's outward normal),
   static when the driving force is below ``mu N``, and a stop at ``stop_distance_m``: the slide
@@ -108,39 +115,59 @@ class SlideMotion:
                 hi = mid
         return hi
 
-    def kinematics(self, t):
-        """(s, v, a) of a prescribed motion (``lncosh`` or ``table``) at time ``t``."""
+    def _braking(self):
+        """``(t_b, b)``: the time the prescribed slide starts braking and its deceleration (0: it
+        stops at once at t_b), or None when only ``stop_distance_m`` ends the motion."""
+        sp = self.spec
+        b, t_stop = sp.stop_deceleration_m_s2, sp.stop_time_s
+        if sp.motion == "lncosh":
+            if t_stop is None:
+                tb = self._braking_start()
+                return None if tb is None else (tb, b)
+            if b <= 0:
+                return t_stop, 0.0
+            lo, hi = 0.0, t_stop  # t_b + v(t_b)/b = t_stop: the left side grows with t_b
+            for _ in range(80):
+                mid = 0.5 * (lo + hi)
+                if mid + self._lncosh(mid)[1] / b < t_stop:
+                    lo = mid
+                else:
+                    hi = mid
+            return lo, b
+        tb = float(self._t[-1]) if sp.motion == "table" else sp.accelerate_until_s
+        if t_stop is not None:
+            v = self._law(tb)[1]
+            b = v / (t_stop - tb)
+        return tb, b
+
+    def _law(self, t):
+        """(s, v, a) of the prescribed law before any braking."""
         sp = self.spec
         if sp.motion == "lncosh":
-            if not hasattr(self, "_t_brake"):
-                self._t_brake = self._braking_start()
-            tb = self._t_brake
-            if tb is not None and t > tb:
-                sb, vb, _ = self._lncosh(tb)
-                b = sp.stop_deceleration_m_s2
-                tau = min(t - tb, vb / b)
-                s = sb + vb * tau - 0.5 * b * tau * tau
-                v = vb - b * tau
-                a = -b if t - tb < vb / b else 0.0
-                if t - tb >= vb / b:
-                    return sp.stop_distance_m, 0.0, 0.0
-                return s, v, a
-            s, v, a = self._lncosh(t)
+            return self._lncosh(t)
+        if sp.motion == "quadratic":
+            a = sp.acceleration_m_s2
+            return (0.5 * a * t * t, a * t, a) if t >= 0 else (0.0, 0.0, 0.0)
+        if t <= self._t[0]:
+            return float(self._s[0]), 0.0, 0.0
+        return self._table(t)
+
+    def kinematics(self, t):
+        """(s, v, a) of a prescribed motion (``lncosh``, ``table`` or ``quadratic``) at time ``t``."""
+        sp = self.spec
+        if not hasattr(self, "_brake"):
+            self._brake = self._braking()
+        if self._brake is None or t <= self._brake[0]:
+            s, v, a = self._law(t)
         else:
-            tt = self._t
-            if t <= tt[0]:
-                return float(self._s[0]), 0.0, 0.0
-            if t >= tt[-1]:
-                s, v, a = self._table(tt[-1])
-                b = sp.stop_deceleration_m_s2
-                tau = t - tt[-1]
-                if b <= 0 or v <= 0 or tau >= v / b:
-                    s = s + (v * v / (2 * b) if b > 0 and v > 0 else 0.0)
-                    v = a = 0.0
-                else:
-                    s, v, a = s + v * tau - 0.5 * b * tau * tau, v - b * tau, -b
+            tb, b = self._brake
+            s, v, _ = self._law(tb)
+            tau = t - tb
+            if b <= 0 or v <= 0 or tau >= v / b:
+                s = s + (v * v / (2 * b) if b > 0 and v > 0 else 0.0)
+                v = a = 0.0
             else:
-                s, v, a = self._table(t)
+                s, v, a = s + v * tau - 0.5 * b * tau * tau, v - b * tau, -b
         if s >= sp.stop_distance_m:
             return sp.stop_distance_m, 0.0, 0.0
         return s, v, a
@@ -173,7 +200,7 @@ class SlideMotion:
         st = self.state
         if self.spec.motion != "free":
             s, v, a = self.kinematics(t + dt)
-            at_rest = self.spec.motion == "table" and t + dt >= self._t[-1] and v == 0.0
+            at_rest = self._brake is not None and t + dt >= self._brake[0] and v == 0.0
             self.state = SlideState(s, v, a, s >= self.spec.stop_distance_m or at_rest, tuple(force))
             return self.state
         if st.stopped:

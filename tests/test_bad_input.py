@@ -81,6 +81,31 @@ BAD += [
     ("table_rows_not_pairs", _table("table_s_m = [0.0, 0.1, 0.2]"), "table_s_m[0]"),
     ("table_value_nan", _table("table_s_m = [[0.0, 0.0], [0.5, nan]]"), "table_s_m[1]"),
 ]
+NO_STOP = _slide_edit("stop_distance_m = 0.693\n", "")
+
+
+def _motion(spec):
+    """The Heinrich wedge without its stop distance, with the motion ``spec``."""
+    return NO_STOP.replace('motion = "free"', spec, 1)
+
+
+SHORT_TABLE = 'motion = "table"\ntable_s_m = [[0.0, 0.0], [0.5, 0.1]]'
+# how a slide's motion ends: two keys that say the same, or none where one is needed
+BAD += [
+    ("stop_time_with_stop_distance", _table("table_s_m = [[0.0, 0.0], [0.5, 0.1]]\nstop_time_s = 1.0"),
+     "stop_time_s: conflicts with stop_distance_m"),
+    ("stop_time_with_deceleration", _motion(f"{SHORT_TABLE}\nstop_time_s = 1.0\nstop_deceleration_m_s2 = 5.0"),
+     "stop_deceleration_m_s2: conflicts with stop_time_s"),
+    ("stop_time_before_table_end", _motion(f"{SHORT_TABLE}\nstop_time_s = 0.4"), "stop_time_s"),
+    ("stop_time_before_acceleration_end",
+     _motion('motion = "quadratic"\nacceleration_m_s2 = 2.0\naccelerate_until_s = 0.5\nstop_time_s = 0.5'),
+     "stop_time_s"),
+    ("stop_time_of_free_slide", _slide_edit("stop_distance_m = 0.693", "stop_time_s = 1.0"), "stop_time_s"),
+    ("free_slide_without_stop_distance", NO_STOP, "stop_distance_m"),
+    ("lncosh_without_stop", _motion('motion = "lncosh"\nterminal_velocity_m_s = 1.1'), "stop_distance_m"),
+    ("quadratic_without_acceleration", _motion('motion = "quadratic"\naccelerate_until_s = 0.5'),
+     "acceleration_m_s2"),
+]
 # a table file beside the case file: (id, its content, the key)
 TABLES = [
     ("table_file_one_column", "# s only\n0.0\n0.1\n0.3\n", "1 column"),

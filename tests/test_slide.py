@@ -80,6 +80,67 @@ def test_table_end_brakes_to_rest():
     assert st.v == 0.0 and st.stopped and st.s == pytest.approx(s1 + v1 * v1 / 4.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("brake", [0.0, 17.0])
+def test_quadratic_motion_is_the_analytic_law(brake):
+    """motion = "quadratic": s = a t^2/2 up to t_s (Zhou & Teng's a = 2.131 m/s2, t_s = 0.72 s),
+    then at rest at once (stop_deceleration_m_s2 = 0) or braking from a t_s at b to rest at
+    s(t_s) + (a t_s)^2/(2b), t_s + a t_s/b; no stop_distance_m needed."""
+    a, ts = 2.131, 0.72
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + (f'motion = "quadratic"\nacceleration_m_s2 = {a}\n'
+                                                           f'accelerate_until_s = {ts}\nstop_deceleration_m_s2 = {brake}\n')
+    c = _case(block)
+    assert c.slides[0].stop_distance_m == math.inf
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    for t in np.linspace(0.0, ts, 37):
+        st = m.advance(t, 0.0, (0.0, 0.0))
+        assert (st.s, st.v, st.a) == pytest.approx((0.5 * a * t * t, a * t, a), rel=1e-14, abs=1e-15)
+        assert not st.stopped
+    s_ts, v_ts = 0.5 * a * ts * ts, a * ts
+    if brake == 0.0:
+        st = m.advance(ts, 1e-3, (0.0, 0.0))
+        assert st.s == pytest.approx(s_ts, rel=1e-14) and st.v == 0.0 and st.stopped
+        return
+    for tau in (0.01, 0.05, 0.09):
+        st = m.advance(ts + tau, 0.0, (0.0, 0.0))
+        assert st.s == pytest.approx(s_ts + v_ts * tau - 0.5 * brake * tau * tau, rel=1e-14)
+        assert st.v == pytest.approx(v_ts - brake * tau, rel=1e-14) and st.a == -brake and not st.stopped
+    st = m.advance(ts + v_ts / brake, 1e-6, (0.0, 0.0))
+    assert st.s == pytest.approx(s_ts + v_ts ** 2 / (2 * brake), rel=1e-14) and st.v == 0.0 and st.stopped
+
+
+@pytest.mark.parametrize("interp", ["linear", "pchip"])
+def test_stop_time_ends_a_table_motion_at_rest(interp):
+    """stop_time_s = 0.6 s after a table ending at 0.4 s: the slide brakes from the table's last
+    speed at the deceleration that brings it to rest at 0.6 s, and stays there."""
+    t_stop = 0.6
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + (f'motion = "table"\ntable_s_m = {TABLE}\n'
+                                                           f'table_interpolation = "{interp}"\nstop_time_s = {t_stop}\n')
+    m = SlideMotion(_case(block).slides[0], (0.0, -G))
+    s1, v1, _ = m._table(0.4)
+    b = v1 / (t_stop - 0.4)
+    ts = np.linspace(0.4, 0.7, 3001)
+    s, v, stopped = np.array([[st.s, st.v, st.stopped] for st in (m.advance(t, 0.0, (0, 0)) for t in ts)]).T
+    before = ts < t_stop - 1e-9
+    assert np.all(v[before] > 0) and not stopped[before].any()
+    assert np.allclose(v[before], v1 - b * (ts[before] - 0.4), rtol=0, atol=1e-12)
+    assert np.all(v[~before] == 0.0) and stopped[~before].all()  # at rest from the stop time on
+    assert np.allclose(s[~before], s1 + 0.5 * v1 * (t_stop - 0.4), rtol=1e-12)
+    assert np.all(np.diff(s) >= -1e-15)
+
+
+def test_stop_time_ends_an_lncosh_motion_at_rest():
+    """With stop_time_s, the ln cosh slide starts braking at stop_deceleration_m_s2 when it must
+    to be at rest at that time."""
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + ('motion = "lncosh"\nterminal_velocity_m_s = 1.1\n'
+                                                           'stop_deceleration_m_s2 = 10.0\nstop_time_s = 0.8\n')
+    m = SlideMotion(_case(block).slides[0], (0.0, -G))
+    tb, b = m._braking()
+    assert b == 10.0 and tb + m._lncosh(tb)[1] / b == pytest.approx(0.8, abs=1e-12)
+    assert m.advance(0.8 - 1e-3, 0.0, (0, 0)).v == pytest.approx(1e-2, rel=1e-6)
+    st = m.advance(0.8, 1e-9, (0, 0))
+    assert st.v == 0.0 and st.stopped
+
+
 def test_lncosh_law():
     c = _case(WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 2.0")
               + 'motion = "lncosh"\nterminal_velocity_m_s = 1.5\nadded_mass_coefficient = 1.0\n')
