@@ -52,6 +52,7 @@ class Slide:
     acceleration_m_s2: float = 0.0  # motion = "quadratic": s = a t^2/2 ...
     accelerate_until_s: float = 0.0  # ... for t <= t_s
     stop_time_s: float | None = None  # a prescribed motion comes to rest then (the braking is computed)
+    shape: str = "polygon"  # how the case gave polygon_m: as vertices or by a shape's parameters
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,11 @@ SCHEMA = {
     },
 }
 MOTIONS = ("free", "lncosh", "table", "quadratic")
+#: the slide shapes given by parameters (beside polygon_m): their keys, required and optional
+SHAPES = {
+    "truncated_cosine": (("thickness_m", "length_m", "cosine_length_m", "midpoint_m", "incline_deg"), ("top_points",)),
+    "wedge": (("corner_m", "length_m", "incline_deg"), ()),
+}
 ARRAY_SCHEMA = {
     "walls": {
         "name": (str, REQUIRED, None, "a name"),
@@ -300,8 +306,19 @@ ARRAY_SCHEMA = {
     },
     "slides": {
         "name": (str, REQUIRED, None, "a name"),
-        "polygon_m": (list, REQUIRED, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
-        "direction": (list, REQUIRED, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
+        "shape": (str, "polygon", lambda v: v in ("polygon",) + tuple(SHAPES),
+                  "\"polygon\" (polygon_m), \"truncated_cosine\" or \"wedge\""),
+        "polygon_m": (list, None, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
+        "thickness_m": (float, None, _pos, "bm > 0 in m, the truncated cosine's largest thickness"),
+        "length_m": (float, None, _pos, "a length > 0 in m: Lm, the truncated cosine's length along the incline, "
+                                        "or the wedge's horizontal top"),
+        "cosine_length_m": (float, None, _pos, "L0 >= length_m in m, the length of the full cosine"),
+        "midpoint_m": (list, None, lambda v: len(v) == 2, "[x, y], the middle of the truncated cosine's base, on the incline"),
+        "corner_m": (list, None, lambda v: len(v) == 2, "[x, y], the wedge's vertex where its top meets the incline"),
+        "incline_deg": (float, None, lambda v: 0 < v < 90,
+                        "the incline's angle below the horizontal in deg, in (0, 90), descending towards +x"),
+        "top_points": (int, 41, lambda v: v >= 3, "the number of points sampling the truncated cosine's top, >= 3"),
+        "direction": (list, None, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
         "density_kg_m3": (float, REQUIRED, _pos, "the slide's density in kg/m3, e.g. 2000"),
         "motion": (str, REQUIRED, lambda v: v in MOTIONS, "\"free\", \"lncosh\", \"table\" or \"quadratic\""),
         "friction_coefficient": (float, 0.0, _nonneg, "a Coulomb friction coefficient >= 0"),
@@ -399,6 +416,55 @@ def _table_file(key, name, case_path):
     return arr[:, :2].tolist()
 
 
+def _slide_shape(where, d, given):
+    """The slide's polygon and direction of motion from its keys: ``polygon_m`` and ``direction``
+    as given, or a shape by its parameters (:data:`SHAPES`; :func:`isph_mpi.geometry.truncated_cosine_polygon`,
+    :func:`isph_mpi.geometry.wedge_polygon`), whose ``incline_deg`` also gives the direction
+    unless ``direction`` says the same."""
+    from . import geometry
+
+    shape = d["shape"]
+    params = {"polygon": (("polygon_m",), ()), **SHAPES}
+    needed, optional = params[shape]
+    for key in sorted(k for req, opt in params.values() for k in req + opt
+                      if k in given and k not in needed + optional):
+        owner = next(n for n, (req, opt) in params.items() if key in req + opt)
+        raise CaseError(f"{where}.{key}: not a parameter of shape = \"{shape}\" (it belongs to shape = "
+                        f"\"{owner}\"); remove it or set shape = \"{owner}\"")
+    for key in needed:
+        if d[key] is None:
+            fix = ARRAY_SCHEMA["slides"][key][3]
+            raise CaseError(f"{where}.{key}: missing required key for shape = \"{shape}\"; add {key} = {fix}")
+    if shape == "polygon":
+        poly = tuple(_number_list(f"{where}.polygon_m[{i}]", pt if isinstance(pt, list) else [pt], 2)
+                     for i, pt in enumerate(d["polygon_m"]))
+    elif shape == "truncated_cosine":
+        if d["length_m"] > d["cosine_length_m"]:
+            raise CaseError(f"{where}.length_m: {d['length_m']} m is longer than cosine_length_m = "
+                            f"{d['cosine_length_m']} m (the thickness would be negative at the ends); give Lm <= L0")
+        mid = _number_list(f"{where}.midpoint_m", d["midpoint_m"], 2)
+        poly = geometry.truncated_cosine_polygon(mid, d["incline_deg"], d["thickness_m"], d["length_m"],
+                                                 d["cosine_length_m"], d["top_points"])
+    else:
+        corner = _number_list(f"{where}.corner_m", d["corner_m"], 2)
+        poly = geometry.wedge_polygon(corner, d["incline_deg"], d["length_m"])
+    if d["direction"] is None:
+        if d["incline_deg"] is None:
+            raise CaseError(f"{where}.direction: missing required key; add direction = [dx, dy], the direction "
+                            f"down the incline")
+        return poly, geometry.incline_direction(d["incline_deg"])
+    direction = _number_list(f"{where}.direction", d["direction"], 2)
+    if math.hypot(*direction) == 0:
+        raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
+    if d["incline_deg"] is not None:
+        tx, ty = geometry.incline_direction(d["incline_deg"])
+        off = math.degrees(abs(math.atan2(tx * direction[1] - ty * direction[0], tx * direction[0] + ty * direction[1])))
+        if off > 0.01:
+            raise CaseError(f"{where}.direction: {list(direction)} is {off:.3g} deg off the incline of incline_deg = "
+                            f"{d['incline_deg']:g}; remove direction (the incline gives it) or make them agree")
+    return poly, direction
+
+
 def _check_stop(where, d, given, table):
     """How a slide's motion ends: one of the stop keys, never two that decide the same thing.
 
@@ -494,14 +560,10 @@ def parse_case(text: str, path: Path | None = None) -> Case:
     for k, tab in enumerate(raw.get("slides", [])):
         d = _section(tab, ARRAY_SCHEMA["slides"], f"slides[{k}]")
         where = f"slides[{k}] ({d['name']})"
-        poly = tuple(_number_list(f"{where}.polygon_m[{i}]", pt if isinstance(pt, list) else [pt], 2)
-                     for i, pt in enumerate(d["polygon_m"]))
+        poly, direction = _slide_shape(where, d, tab)
         area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
         if abs(area) < 1e-12:
             raise CaseError(f"{where}.polygon_m: the polygon has no area; give the vertices of the cross-section")
-        direction = _number_list(f"{where}.direction", d["direction"], 2)
-        if math.hypot(*direction) == 0:
-            raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
         table = ((), ())
         if d["motion"] == "table":
             rows, key = d["table_s_m"], f"{where}.table_s_m"
@@ -527,7 +589,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
                             d["stop_distance_m"] or math.inf, d["added_mass_coefficient"], d["terminal_velocity_m_s"],
                             table, d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
                             d["table_interpolation"], d["fill"], d["acceleration_m_s2"], d["accelerate_until_s"],
-                            d["stop_time_s"]))
+                            d["stop_time_s"], d["shape"]))
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
 
@@ -612,7 +674,9 @@ def _check_geometry(case: Case) -> None:
     for sl in case.slides:
         for pt in sl.polygon_m:
             if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):
-                raise CaseError(f"slides ({sl.name}).polygon_m: vertex {pt} lies outside domain.box_m; enlarge the box")
+                key = "polygon_m" if sl.shape == "polygon" else f"shape = \"{sl.shape}\""
+                raise CaseError(f"slides ({sl.name}).{key}: vertex ({pt[0]:.6g}, {pt[1]:.6g}) lies outside "
+                                f"domain.box_m; enlarge the box or move the slide")
         perimeter = sum(math.dist(a, b) for a, b in zip(sl.polygon_m, sl.polygon_m[1:] + sl.polygon_m[:1]))
         thickness = 2 * sl.area_m2 / perimeter  # the inradius of a triangle, a fair measure otherwise
         if thickness < 1.5 * dx:

@@ -252,6 +252,40 @@ def _push_back(x, v, moved, lines, v_line, margin):
     return x, v, moved
 
 
+def incline_direction(incline_deg):
+    """Unit vector down an incline at ``incline_deg`` below the horizontal, descending towards +x."""
+    th = math.radians(incline_deg)
+    return math.cos(th), -math.sin(th)
+
+
+def truncated_cosine_polygon(midpoint, incline_deg, thickness, length, cosine_length, n_top=41):
+    """Cross-section of a truncated-cosine slide lying on an incline (Zhou & Teng 2010; the
+    Grilli & Watts 2005 shape): thickness ``b(xi) = (bm/2)(1 + cos(2 pi xi/L0))`` normal to the
+    incline for ``|xi| <= Lm/2`` along it, ``xi`` measured from ``midpoint`` (the middle of its
+    base, on the incline).
+
+    Returns the vertices in the order the Zhou & Teng case lists them: the base's up-slope end,
+    ``n_top`` points of the top at even steps of xi from up-slope to down-slope, the base's
+    down-slope end (each end vertex left out where the top meets the incline, Lm = L0)."""
+    t = np.array(incline_direction(incline_deg))
+    n = np.array([-t[1], t[0]])  # up from the incline
+    m = np.asarray(midpoint, dtype=float)
+    xi = np.linspace(-0.5 * length, 0.5 * length, n_top)
+    b = 0.5 * thickness * (1.0 + np.cos(2.0 * np.pi * xi / cosine_length))
+    top = m + xi[:, None] * t + b[:, None] * n
+    ends = m + np.array([[-0.5 * length], [0.5 * length]]) * t
+    pts = ([ends[0]] if b[0] > 1e-12 * thickness else []) + list(top) + ([ends[1]] if b[-1] > 1e-12 * thickness else [])
+    return tuple((float(x), float(y)) for x, y in pts)
+
+
+def wedge_polygon(corner, incline_deg, length):
+    """A right-angled wedge on an incline (Heinrich 1992): a horizontal top of ``length`` from
+    ``corner`` (where the top meets the incline) down-slope, a vertical back face, the base on
+    the incline. Vertices: the corner, the top's end, the foot of the back face."""
+    x, y = float(corner[0]), float(corner[1])
+    return (x, y), (x + length, y), (x + length, y - length * math.tan(math.radians(incline_deg)))
+
+
 def slide_outline(slide):
     """The slide's closed outline as a wall polyline with the fluid outside."""
     from .case import Wall

@@ -56,6 +56,12 @@ def _slide_edit(old, new):
     return SLIDE_BASE.replace(old, new, 1)
 
 
+# the wedge by its vertices
+POLYGON_WEDGE = re.sub(r'shape = "wedge".*\n.*\n.*\n.*\n',
+                       "polygon_m = [[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]\ndirection = [1.0, -1.0]\n", SLIDE_BASE)
+assert "polygon_m" in POLYGON_WEDGE and "corner_m" not in POLYGON_WEDGE
+
+
 def _table(spec):
     return _slide_edit('motion = "free"', f'motion = "table"\n{spec}')
 
@@ -65,7 +71,8 @@ BAD += [
     ("gauge_outside_flume", _slide_edit("g5 = 5.0 }", "g5 = 9.0 }"), "gauges.x_m.g5"),
     ("spacing_too_coarse_for_slide", _slide_edit("spacing_m = 0.02", "spacing_m = 0.12"), "particles.spacing_m"),
     ("missing_motion_table", _table('table_file = "no_such_motion.dat"'), "table_file"),
-    ("slide_outside_domain", _slide_edit("polygon_m = [[1.01, -0.01]", "polygon_m = [[1.01, 5.0]"), "polygon_m"),
+    ("slide_outside_domain", _slide_edit("corner_m = [1.01, -0.01]", "corner_m = [1.01, 5.0]"), 'shape = "wedge"'),
+    ("slide_polygon_outside_domain", POLYGON_WEDGE.replace("[[1.01, -0.01]", "[[1.01, 5.0]", 1), "polygon_m"),
     ("bad_slide_fill", _slide_edit("stop_distance_m = 0.693", 'stop_distance_m = 0.693\nfill = "random"'), "fill"),
     ("probe_outside_domain", _slide_edit("[gauges]", "[probes]\npoints_m = { p1 = [7.5, -0.5] }\n\n[gauges]"),
      "probes.points_m.p1"),
@@ -81,6 +88,20 @@ BAD += [
     ("table_rows_not_pairs", _table("table_s_m = [0.0, 0.1, 0.2]"), "table_s_m[0]"),
     ("table_value_nan", _table("table_s_m = [[0.0, 0.0], [0.5, nan]]"), "table_s_m[1]"),
 ]
+ZT_BASE = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
+# slide shapes by parameters: a key of another shape, one missing, impossible or conflicting values
+BAD += [
+    ("shape_with_polygon", _slide_edit("length_m = 0.5", "length_m = 0.5\npolygon_m = [[1.0, 0.0], [1.5, 0.0], [1.5, -0.5]]"),
+     "polygon_m: not a parameter of shape = \"wedge\""),
+    ("shape_parameter_missing", _slide_edit("length_m = 0.5", ""), "length_m: missing required key"),
+    ("shape_parameter_of_another_shape", _slide_edit("length_m = 0.5", "length_m = 0.5\nthickness_m = 0.1"),
+     "thickness_m"),
+    ("truncated_cosine_longer_than_its_cosine", ZT_BASE.replace("length_m = 0.394", "length_m = 0.5", 1), "length_m"),
+    ("direction_off_the_incline", _slide_edit("incline_deg = 45.0", "incline_deg = 45.0\ndirection = [1.0, -0.5]"),
+     "direction"),
+    ("polygon_missing", POLYGON_WEDGE.replace("polygon_m = ", "# polygon_m = ", 1), "polygon_m: missing required key"),
+]
+
 NO_STOP = _slide_edit("stop_distance_m = 0.693\n", "")
 
 

@@ -253,6 +253,52 @@ def test_lattice_fill_follows_the_incline():
     assert np.allclose(steps, dx, atol=1e-9)
 
 
+# the slides of runs/zhou_teng_2010_case_a.toml and runs/heinrich1992.toml by their vertices
+ZT_POLYGON = """polygon_m = [[0.42399, -0.07476], [0.42415, -0.07390], [0.43395, -0.07500], [0.44379, -0.07596],
+             [0.45364, -0.07679], [0.46352, -0.07750], [0.47341, -0.07812], [0.48332, -0.07866],
+             [0.49323, -0.07914], [0.50316, -0.07960], [0.51308, -0.08004], [0.52300, -0.08050],
+             [0.53292, -0.08100], [0.54282, -0.08155], [0.55271, -0.08218], [0.56258, -0.08292],
+             [0.57243, -0.08377], [0.58226, -0.08476], [0.59206, -0.08589], [0.60184, -0.08718],
+             [0.61158, -0.08863], [0.62130, -0.09026], [0.63098, -0.09205], [0.64064, -0.09402],
+             [0.65027, -0.09615], [0.65986, -0.09844], [0.66944, -0.10087], [0.67899, -0.10344],
+             [0.68851, -0.10613], [0.69803, -0.10892], [0.70752, -0.11178], [0.71701, -0.11471],
+             [0.72649, -0.11767], [0.73596, -0.12065], [0.74544, -0.12361], [0.75493, -0.12655],
+             [0.76442, -0.12943], [0.77393, -0.13223], [0.78345, -0.13494], [0.79300, -0.13753],
+             [0.80257, -0.14000], [0.81216, -0.14232], [0.81201, -0.14318]]
+direction = [0.98481, -0.17365]
+"""
+HEINRICH_POLYGON = """polygon_m = [[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]
+direction = [1.0, -1.0]
+"""
+
+
+@pytest.mark.parametrize("name,vertices", [("zhou_teng_2010_case_a", ZT_POLYGON), ("heinrich1992", HEINRICH_POLYGON)])
+def test_shapes_give_the_particles_of_their_polygons(name, vertices):
+    """The truncated-cosine slide of Zhou & Teng and Heinrich's wedge given by their parameters
+    (shape = ...) make the polygons the cases listed as vertices (to their 5 decimals), the same
+    direction, and the same particles, fluid, walls and slide."""
+    import re
+
+    from isph_mpi.case import load_case
+    from isph_mpi.solver import generate_particles
+
+    path = ROOT / "runs" / f"{name}.toml"
+    text = path.read_text()
+    old_text, n = re.subn(r'shape = ".*?\nincline_deg = [^\n]*\n', vertices, text, flags=re.S)
+    assert n == 1
+    new, old = load_case(path), parse_case(old_text, path)
+    a, b = new.slides[0], old.slides[0]
+    assert a.shape != "polygon" and b.shape == "polygon"
+    assert np.allclose(a.polygon_m, b.polygon_m, rtol=0, atol=6e-6)
+    assert np.allclose(np.asarray(a.direction) / np.linalg.norm(a.direction),
+                       np.asarray(b.direction) / np.linalg.norm(b.direction), rtol=0, atol=2e-6)
+    assert a.area_m2 == pytest.approx(b.area_m2, rel=1e-4)
+    xa, ka, _, sa = generate_particles(new)
+    xb, kb, _, sb = generate_particles(old)
+    assert len(xa) == len(xb) and np.array_equal(ka, kb) and np.array_equal(sa, sb)
+    assert np.allclose(xa, xb, rtol=0, atol=1e-5)
+
+
 def test_push_out_of_walls():
     """A point behind a wall line goes to margin in front of it, its velocity into the wall
     removed; points in front are untouched."""
