@@ -53,7 +53,7 @@ def _run_parser(rank=0):
         prog="python -m isph_mpi",
         description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
                     "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
-        epilog="Other commands: 'python -m isph_mpi check CASE.toml', 'python -m isph_mpi bench', "
+        epilog="Other commands: 'python -m isph_mpi check CASE.toml [--plot FILE.png]', 'python -m isph_mpi bench', "
                "'python -m isph_mpi validate [--quick|--full]'.")
     p.add_argument("case", help="case file (TOML), e.g. runs/dambreak.toml")
     p.add_argument("--out", help="output folder (default output/<case name>)")
@@ -168,6 +168,8 @@ def _check(argv, comm, rank):
     p.rank = rank
     p.add_argument("case")
     p.add_argument("--spacing", type=float)
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="draw the initial particles, walls, slides, gauges and probes to this PNG")
     _memory_option(p)
     args = p.parse_args(argv)
     case = _load(args.case, rank, spacing=args.spacing)
@@ -181,7 +183,25 @@ def _check(argv, comm, rank):
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
               f"about {estimate_bytes(case, comm.Get_size()) / 1e6:.0f} MB for a run on {comm.Get_size()} "
               f"rank{'s' if comm.Get_size() > 1 else ''} (isph_mpi.memory)")
+    if args.plot:
+        _on_rank0(comm, lambda: _plot(case, x, kind, Path(args.plot)), OutputError)
+        if rank == 0:
+            print(f"wrote {args.plot}")
     return 0
+
+
+def _plot(case, x, kind, path):
+    """``check --plot``: the case's picture (:mod:`isph_mpi.io.plot`), or one line saying why not."""
+    if path.suffix.lower() != ".png":
+        raise OutputError(f"--plot: {path} is not a .png file name; give e.g. --plot {case.name}.png")
+    try:
+        from .io.plot import plot_case
+    except ImportError:
+        raise OutputError("--plot: matplotlib is not installed; pip install matplotlib (tools/setup.sh does)") from None
+    try:
+        plot_case(case, x, kind, path)
+    except OSError as exc:
+        raise OutputError(f"--plot: cannot write {path} ({exc.strerror}); give a file in a folder you can write") from None
 
 
 def _on_rank0(comm, fn, *errors):
