@@ -85,3 +85,21 @@ def test_time_step_collapse_stops_the_run(tmp_path):
     r = _run([str(case), "--out", str(tmp_path / "o"), "--end-time", "0.1", "--quiet"], tmp_path)
     assert r.returncode == 3, r.stderr
     assert "fell below time.dt_min_s" in r.stderr
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("name", ["heinrich1992", "dambreak_buchner"])
+def test_check_plot_draws_the_case(tmp_path, name):
+    """``check CASE --plot FILE.png`` writes a picture of the initial particles and the geometry
+    (the Heinrich wedge, walls, gauges and beach; the Buchner tank's pressure probe); a name
+    that is not a .png is refused in one line."""
+    from conftest import run_isph
+    from test_paraview import check_png
+
+    png = tmp_path / f"{name}.png"
+    r = run_isph(["check", ROOT / "runs" / f"{name}.toml", "--plot", png], cwd=tmp_path, timeout=300)
+    assert r.returncode == 0 and "valid" in r.stdout and f"wrote {png}" in r.stdout, r.stderr[-2000:]
+    img = check_png(png)
+    assert img.shape[1] == 1800  # 12 in at 150 dpi
+    r = run_isph(["check", ROOT / "runs" / f"{name}.toml", "--plot", tmp_path / "case.pdf"], cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "--plot" in r.stderr, r.stderr
