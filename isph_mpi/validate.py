@@ -273,9 +273,9 @@ def heinrich(v: Validation):
 
 
 def zhou_teng(v: Validation):
-    it = Item("zhou_teng", "Zhou & Teng (2010) Case A, NTHMP BP11: gauges g1, g2 against the record "
-              "(runs/zhou_teng_2010_case_a.toml)")
-    dx = 0.008 if v.mode == "quick" else 0.004
+    it = Item("zhou_teng", "Zhou & Teng (2010) Case A, NTHMP BP11: gauges g1, g2 against the record at file "
+              "time + 0.064 s, the paper's alignment (runs/zhou_teng_2010_case_a.toml)")
+    dx = 0.007 if v.mode == "quick" else 0.004  # 0.007: the coarsest the 19 mm slide allows
     folder, s = v.run(RUNS / "zhou_teng_2010_case_a.toml", "zhou_teng", dx, 2.0)
     ref = v.out / "zhou_teng_potential_flow"
     proc = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", str(RUNS / "zhou_teng_2010_case_a.toml"),
@@ -289,15 +289,18 @@ def zhou_teng(v: Validation):
             target, ok = ("<= 20 %", c["rms_over_max"] <= 0.20) if who == "isph_mpi" else ("", None)
             it.rows.append(Row(f"{who}, {g}: RMS / max |eta| measured, 0-2 s", f"{100 * c['rms_over_max']:.0f} %",
                                f"max |eta| = {c['max_abs_measured']:.2f} mm", target, ok))
+            scored = who == "isph_mpi" and g == "g2"  # the paper scores g2 by R^2 (Table 3)
+            it.rows.append(Row(f"{who}, {g}: R^2, 0-2 s", f"{c['r2']:.3f}",
+                               "0.931 (the paper's best model)" if g == "g2" else "",
+                               ">= 0.93" if scored else "", c["r2"] >= 0.93 if scored else None))
             for lead in ("leading_trough", "leading_crest"):
                 w = c[lead]
                 if not w or w.get("model") is None:
                     continue
-                m, e = w["model"], w["measured"]
-                okw = (abs(m["eta"] - e["eta"]) <= 0.2 * abs(e["eta"]) and abs(m["t"] - e["t"]) <= 0.1) \
-                    if who == "isph_mpi" else None
+                (tm, m), (te, e) = w["model"], w["measured"]  # (t, eta)
+                okw = (abs(m - e) <= 0.2 * abs(e) and abs(tm - te) <= 0.1) if who == "isph_mpi" else None
                 it.rows.append(Row(f"{who}, {g}: {lead.replace('_', ' ')} (mm at s)",
-                                   f"{m['eta']:.2f} at {m['t']:.2f}", f"{e['eta']:.2f} at {e['t']:.2f}",
+                                   f"{m:.2f} at {tm:.2f}", f"{e:.2f} at {te:.2f}",
                                    "+- 20 %, +- 0.1 s" if who == "isph_mpi" else "", okw))
     it.rows += health_rows(s, 2.0)
     it.figures.append(folder / "bp11_gauges.png")
