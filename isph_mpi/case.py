@@ -40,7 +40,7 @@ class Slide:
     density_kg_m3: float
     motion: str
     friction_coefficient: float
-    stop_distance_m: float
+    stop_distance_m: float  # math.inf when the motion ends otherwise (table, quadratic, stop_time_s)
     added_mass_coefficient: float
     terminal_velocity_m_s: float
     table: tuple  # ((t...), (s...)) for motion = "table"
@@ -49,6 +49,10 @@ class Slide:
     density_ratio: float
     table_interpolation: str = "pchip"
     fill: str = "layers"
+    acceleration_m_s2: float = 0.0  # motion = "quadratic": s = a t^2/2 ...
+    accelerate_until_s: float = 0.0  # ... for t <= t_s
+    stop_time_s: float | None = None  # a prescribed motion comes to rest then (the braking is computed)
+    shape: str = "polygon"  # how the case gave polygon_m: as vertices or by a shape's parameters
 
 
 @dataclass(frozen=True)
@@ -288,6 +292,12 @@ SCHEMA = {
         "beach_m": (list, [], lambda v: len(v) in (0, 2), "two points [[x0, y0], [x1, y1]] along the beach"),
     },
 }
+MOTIONS = ("free", "lncosh", "table", "quadratic")
+#: the slide shapes given by parameters (beside polygon_m): their keys, required and optional
+SHAPES = {
+    "truncated_cosine": (("thickness_m", "length_m", "cosine_length_m", "midpoint_m", "incline_deg"), ("top_points",)),
+    "wedge": (("corner_m", "length_m", "incline_deg"), ()),
+}
 ARRAY_SCHEMA = {
     "walls": {
         "name": (str, REQUIRED, None, "a name"),
@@ -296,13 +306,27 @@ ARRAY_SCHEMA = {
     },
     "slides": {
         "name": (str, REQUIRED, None, "a name"),
-        "polygon_m": (list, REQUIRED, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
-        "direction": (list, REQUIRED, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
+        "shape": (str, "polygon", lambda v: v in ("polygon",) + tuple(SHAPES),
+                  "\"polygon\" (polygon_m), \"truncated_cosine\" or \"wedge\""),
+        "polygon_m": (list, None, lambda v: len(v) >= 3, "a list of at least three [x, y] vertices"),
+        "thickness_m": (float, None, _pos, "bm > 0 in m, the truncated cosine's largest thickness"),
+        "length_m": (float, None, _pos, "a length > 0 in m: Lm, the truncated cosine's length along the incline, "
+                                        "or the wedge's horizontal top"),
+        "cosine_length_m": (float, None, _pos, "L0 >= length_m in m, the length of the full cosine"),
+        "midpoint_m": (list, None, lambda v: len(v) == 2, "[x, y], the middle of the truncated cosine's base, on the incline"),
+        "corner_m": (list, None, lambda v: len(v) == 2, "[x, y], the wedge's vertex where its top meets the incline"),
+        "incline_deg": (float, None, lambda v: 0 < v < 90,
+                        "the incline's angle below the horizontal in deg, in (0, 90), descending towards +x"),
+        "top_points": (int, 41, lambda v: v >= 3, "the number of points sampling the truncated cosine's top, >= 3"),
+        "direction": (list, None, lambda v: len(v) == 2, "[dx, dy], the direction down the incline"),
         "density_kg_m3": (float, REQUIRED, _pos, "the slide's density in kg/m3, e.g. 2000"),
-        "motion": (str, REQUIRED, lambda v: v in ("free", "lncosh", "table"), "\"free\", \"lncosh\" or \"table\""),
+        "motion": (str, REQUIRED, lambda v: v in MOTIONS, "\"free\", \"lncosh\", \"table\" or \"quadratic\""),
         "friction_coefficient": (float, 0.0, _nonneg, "a Coulomb friction coefficient >= 0"),
-        "stop_distance_m": (float, REQUIRED, _pos, "the travel in m after which the slide stops"),
+        "stop_distance_m": (float, None, _pos, "the travel in m after which the slide stops"),
+        "stop_time_s": (float, None, _pos, "the time in s at which a prescribed slide comes to rest"),
         "stop_deceleration_m_s2": (float, 10.0, _nonneg, "the braking deceleration before the stop, m/s2 (0: instant)"),
+        "acceleration_m_s2": (float, 0.0, _nonneg, "a > 0 in m/s2 of motion = \"quadratic\" (s = a t^2/2)"),
+        "accelerate_until_s": (float, 0.0, _nonneg, "t_s > 0 in s, the end of the acceleration of motion = \"quadratic\""),
         "added_mass_coefficient": (float, 1.0, _nonneg, "C_m >= 0 of the ln cosh law"),
         "terminal_velocity_m_s": (float, 0.0, _nonneg, "u_t > 0 in m/s for motion = \"lncosh\""),
         "table_file": (str, "", None, "a two-column file (t in s, s in m), relative to the case file"),
@@ -392,6 +416,97 @@ def _table_file(key, name, case_path):
     return arr[:, :2].tolist()
 
 
+def _slide_shape(where, d, given):
+    """The slide's polygon and direction of motion from its keys: ``polygon_m`` and ``direction``
+    as given, or a shape by its parameters (:data:`SHAPES`; :func:`isph_mpi.geometry.truncated_cosine_polygon`,
+    :func:`isph_mpi.geometry.wedge_polygon`), whose ``incline_deg`` also gives the direction
+    unless ``direction`` says the same."""
+    from . import geometry
+
+    shape = d["shape"]
+    params = {"polygon": (("polygon_m",), ()), **SHAPES}
+    needed, optional = params[shape]
+    for key in sorted(k for req, opt in params.values() for k in req + opt
+                      if k in given and k not in needed + optional):
+        owner = next(n for n, (req, opt) in params.items() if key in req + opt)
+        raise CaseError(f"{where}.{key}: not a parameter of shape = \"{shape}\" (it belongs to shape = "
+                        f"\"{owner}\"); remove it or set shape = \"{owner}\"")
+    for key in needed:
+        if d[key] is None:
+            fix = ARRAY_SCHEMA["slides"][key][3]
+            raise CaseError(f"{where}.{key}: missing required key for shape = \"{shape}\"; add {key} = {fix}")
+    if shape == "polygon":
+        poly = tuple(_number_list(f"{where}.polygon_m[{i}]", pt if isinstance(pt, list) else [pt], 2)
+                     for i, pt in enumerate(d["polygon_m"]))
+    elif shape == "truncated_cosine":
+        if d["length_m"] > d["cosine_length_m"]:
+            raise CaseError(f"{where}.length_m: {d['length_m']} m is longer than cosine_length_m = "
+                            f"{d['cosine_length_m']} m (the thickness would be negative at the ends); give Lm <= L0")
+        mid = _number_list(f"{where}.midpoint_m", d["midpoint_m"], 2)
+        poly = geometry.truncated_cosine_polygon(mid, d["incline_deg"], d["thickness_m"], d["length_m"],
+                                                 d["cosine_length_m"], d["top_points"])
+    else:
+        corner = _number_list(f"{where}.corner_m", d["corner_m"], 2)
+        poly = geometry.wedge_polygon(corner, d["incline_deg"], d["length_m"])
+    if d["direction"] is None:
+        if d["incline_deg"] is None:
+            raise CaseError(f"{where}.direction: missing required key; add direction = [dx, dy], the direction "
+                            f"down the incline")
+        return poly, geometry.incline_direction(d["incline_deg"])
+    direction = _number_list(f"{where}.direction", d["direction"], 2)
+    if math.hypot(*direction) == 0:
+        raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
+    if d["incline_deg"] is not None:
+        tx, ty = geometry.incline_direction(d["incline_deg"])
+        off = math.degrees(abs(math.atan2(tx * direction[1] - ty * direction[0], tx * direction[0] + ty * direction[1])))
+        if off > 0.01:
+            raise CaseError(f"{where}.direction: {list(direction)} is {off:.3g} deg off the incline of incline_deg = "
+                            f"{d['incline_deg']:g}; remove direction (the incline gives it) or make them agree")
+    return poly, direction
+
+
+def _check_stop(where, d, given, table):
+    """How a slide's motion ends: one of the stop keys, never two that decide the same thing.
+
+    * ``free``: at ``stop_distance_m`` (required; its forces decide when).
+    * ``lncosh``: at ``stop_distance_m`` or at ``stop_time_s`` (one of them: the law never ends by
+      itself), braking at ``stop_deceleration_m_s2``.
+    * ``table`` and ``quadratic``: the law ends at the table's last time or at ``accelerate_until_s``
+      and the slide brakes to rest from there, at ``stop_deceleration_m_s2`` or so that it is at rest
+      at ``stop_time_s`` (the deceleration is then computed, so the two are not given together);
+      ``stop_distance_m`` is optional, a travel at which it stops at once, and not given with
+      ``stop_time_s``.
+    """
+    motion, t_stop = d["motion"], d["stop_time_s"]
+    if motion == "free":
+        if t_stop is not None:
+            raise CaseError(f"{where}.stop_time_s: a free slide's forces decide when it stops; "
+                            f"remove stop_time_s and give stop_distance_m")
+        if d["stop_distance_m"] is None:
+            raise CaseError(f"{where}.stop_distance_m: missing required key for motion = \"free\"; "
+                            f"add stop_distance_m = the travel in m after which the slide stops")
+        return
+    if t_stop is not None and d["stop_distance_m"] is not None:
+        raise CaseError(f"{where}.stop_time_s: conflicts with stop_distance_m (both say where the motion ends); "
+                        f"give only one of them")
+    if motion == "lncosh":
+        if t_stop is None and d["stop_distance_m"] is None:
+            raise CaseError(f"{where}.stop_distance_m: motion = \"lncosh\" never ends by itself; "
+                            f"add stop_distance_m (m) or stop_time_s (s)")
+        return
+    if t_stop is None:
+        return
+    if "stop_deceleration_m_s2" in given:
+        raise CaseError(f"{where}.stop_deceleration_m_s2: conflicts with stop_time_s (the braking that ends "
+                        f"the {motion} motion at rest at stop_time_s is computed); give only one of them")
+    t_end, what = (table[0][-1], "the table's last time") if motion == "table" else \
+        (d["accelerate_until_s"], "accelerate_until_s")
+    if t_stop <= t_end:
+        raise CaseError(f"{where}.stop_time_s: {t_stop:g} s is not after {what} ({t_end:g} s), where the "
+                        f"braking starts; give a later time, or remove it and set stop_deceleration_m_s2 = 0 "
+                        f"to stop there at once")
+
+
 def load_case(path) -> Case:
     """Read and validate a case file. Raises :class:`CaseError` with one line on any problem."""
     path = Path(path)
@@ -445,14 +560,10 @@ def parse_case(text: str, path: Path | None = None) -> Case:
     for k, tab in enumerate(raw.get("slides", [])):
         d = _section(tab, ARRAY_SCHEMA["slides"], f"slides[{k}]")
         where = f"slides[{k}] ({d['name']})"
-        poly = tuple(_number_list(f"{where}.polygon_m[{i}]", pt if isinstance(pt, list) else [pt], 2)
-                     for i, pt in enumerate(d["polygon_m"]))
+        poly, direction = _slide_shape(where, d, tab)
         area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
         if abs(area) < 1e-12:
             raise CaseError(f"{where}.polygon_m: the polygon has no area; give the vertices of the cross-section")
-        direction = _number_list(f"{where}.direction", d["direction"], 2)
-        if math.hypot(*direction) == 0:
-            raise CaseError(f"{where}.direction: zero vector; give the direction down the incline, e.g. [1, -1]")
         table = ((), ())
         if d["motion"] == "table":
             rows, key = d["table_s_m"], f"{where}.table_s_m"
@@ -468,11 +579,17 @@ def parse_case(text: str, path: Path | None = None) -> Case:
             table = (tuple(ts), tuple(ss))
         if d["motion"] == "lncosh" and d["terminal_velocity_m_s"] <= 0:
             raise CaseError(f"{where}.terminal_velocity_m_s: needed (> 0) for motion = \"lncosh\"")
+        if d["motion"] == "quadratic":
+            for key in ("acceleration_m_s2", "accelerate_until_s"):
+                if d[key] <= 0:
+                    raise CaseError(f"{where}.{key}: needed (> 0) for motion = \"quadratic\"; give {ARRAY_SCHEMA['slides'][key][3]}")
+        _check_stop(where, d, tab, table)
         rho_f = sec["fluid"]["density_kg_m3"]
         slides.append(Slide(d["name"], poly, direction, d["density_kg_m3"], d["motion"], d["friction_coefficient"],
-                            d["stop_distance_m"], d["added_mass_coefficient"], d["terminal_velocity_m_s"], table,
-                            d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
-                            d["table_interpolation"], d["fill"]))
+                            d["stop_distance_m"] or math.inf, d["added_mass_coefficient"], d["terminal_velocity_m_s"],
+                            table, d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
+                            d["table_interpolation"], d["fill"], d["acceleration_m_s2"], d["accelerate_until_s"],
+                            d["stop_time_s"], d["shape"]))
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
 
@@ -557,7 +674,9 @@ def _check_geometry(case: Case) -> None:
     for sl in case.slides:
         for pt in sl.polygon_m:
             if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):
-                raise CaseError(f"slides ({sl.name}).polygon_m: vertex {pt} lies outside domain.box_m; enlarge the box")
+                key = "polygon_m" if sl.shape == "polygon" else f"shape = \"{sl.shape}\""
+                raise CaseError(f"slides ({sl.name}).{key}: vertex ({pt[0]:.6g}, {pt[1]:.6g}) lies outside "
+                                f"domain.box_m; enlarge the box or move the slide")
         perimeter = sum(math.dist(a, b) for a, b in zip(sl.polygon_m, sl.polygon_m[1:] + sl.polygon_m[:1]))
         thickness = 2 * sl.area_m2 / perimeter  # the inradius of a triangle, a fair measure otherwise
         if thickness < 1.5 * dx:

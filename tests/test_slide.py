@@ -80,6 +80,67 @@ def test_table_end_brakes_to_rest():
     assert st.v == 0.0 and st.stopped and st.s == pytest.approx(s1 + v1 * v1 / 4.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("brake", [0.0, 17.0])
+def test_quadratic_motion_is_the_analytic_law(brake):
+    """motion = "quadratic": s = a t^2/2 up to t_s (Zhou & Teng's a = 2.131 m/s2, t_s = 0.72 s),
+    then at rest at once (stop_deceleration_m_s2 = 0) or braking from a t_s at b to rest at
+    s(t_s) + (a t_s)^2/(2b), t_s + a t_s/b; no stop_distance_m needed."""
+    a, ts = 2.131, 0.72
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + (f'motion = "quadratic"\nacceleration_m_s2 = {a}\n'
+                                                           f'accelerate_until_s = {ts}\nstop_deceleration_m_s2 = {brake}\n')
+    c = _case(block)
+    assert c.slides[0].stop_distance_m == math.inf
+    m = SlideMotion(c.slides[0], (0.0, -G))
+    for t in np.linspace(0.0, ts, 37):
+        st = m.advance(t, 0.0, (0.0, 0.0))
+        assert (st.s, st.v, st.a) == pytest.approx((0.5 * a * t * t, a * t, a), rel=1e-14, abs=1e-15)
+        assert not st.stopped
+    s_ts, v_ts = 0.5 * a * ts * ts, a * ts
+    if brake == 0.0:
+        st = m.advance(ts, 1e-3, (0.0, 0.0))
+        assert st.s == pytest.approx(s_ts, rel=1e-14) and st.v == 0.0 and st.stopped
+        return
+    for tau in (0.01, 0.05, 0.09):
+        st = m.advance(ts + tau, 0.0, (0.0, 0.0))
+        assert st.s == pytest.approx(s_ts + v_ts * tau - 0.5 * brake * tau * tau, rel=1e-14)
+        assert st.v == pytest.approx(v_ts - brake * tau, rel=1e-14) and st.a == -brake and not st.stopped
+    st = m.advance(ts + v_ts / brake, 1e-6, (0.0, 0.0))
+    assert st.s == pytest.approx(s_ts + v_ts ** 2 / (2 * brake), rel=1e-14) and st.v == 0.0 and st.stopped
+
+
+@pytest.mark.parametrize("interp", ["linear", "pchip"])
+def test_stop_time_ends_a_table_motion_at_rest(interp):
+    """stop_time_s = 0.6 s after a table ending at 0.4 s: the slide brakes from the table's last
+    speed at the deceleration that brings it to rest at 0.6 s, and stays there."""
+    t_stop = 0.6
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + (f'motion = "table"\ntable_s_m = {TABLE}\n'
+                                                           f'table_interpolation = "{interp}"\nstop_time_s = {t_stop}\n')
+    m = SlideMotion(_case(block).slides[0], (0.0, -G))
+    s1, v1, _ = m._table(0.4)
+    b = v1 / (t_stop - 0.4)
+    ts = np.linspace(0.4, 0.7, 3001)
+    s, v, stopped = np.array([[st.s, st.v, st.stopped] for st in (m.advance(t, 0.0, (0, 0)) for t in ts)]).T
+    before = ts < t_stop - 1e-9
+    assert np.all(v[before] > 0) and not stopped[before].any()
+    assert np.allclose(v[before], v1 - b * (ts[before] - 0.4), rtol=0, atol=1e-12)
+    assert np.all(v[~before] == 0.0) and stopped[~before].all()  # at rest from the stop time on
+    assert np.allclose(s[~before], s1 + 0.5 * v1 * (t_stop - 0.4), rtol=1e-12)
+    assert np.all(np.diff(s) >= -1e-15)
+
+
+def test_stop_time_ends_an_lncosh_motion_at_rest():
+    """With stop_time_s, the ln cosh slide starts braking at stop_deceleration_m_s2 when it must
+    to be at rest at that time."""
+    block = WEDGE.replace("stop_distance_m = 0.2\n", "") + ('motion = "lncosh"\nterminal_velocity_m_s = 1.1\n'
+                                                           'stop_deceleration_m_s2 = 10.0\nstop_time_s = 0.8\n')
+    m = SlideMotion(_case(block).slides[0], (0.0, -G))
+    tb, b = m._braking()
+    assert b == 10.0 and tb + m._lncosh(tb)[1] / b == pytest.approx(0.8, abs=1e-12)
+    assert m.advance(0.8 - 1e-3, 0.0, (0, 0)).v == pytest.approx(1e-2, rel=1e-6)
+    st = m.advance(0.8, 1e-9, (0, 0))
+    assert st.v == 0.0 and st.stopped
+
+
 def test_lncosh_law():
     c = _case(WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 2.0")
               + 'motion = "lncosh"\nterminal_velocity_m_s = 1.5\nadded_mass_coefficient = 1.0\n')
@@ -190,6 +251,52 @@ def test_lattice_fill_follows_the_incline():
     assert np.allclose(height, (rows + 0.5) * dx, atol=5e-6) and rows.min() == 0  # vertices to 1e-5 m
     steps = np.diff(np.sort(pts[rows == 0] @ t))
     assert np.allclose(steps, dx, atol=1e-9)
+
+
+# the slides of runs/zhou_teng_2010_case_a.toml and runs/heinrich1992.toml by their vertices
+ZT_POLYGON = """polygon_m = [[0.42399, -0.07476], [0.42415, -0.07390], [0.43395, -0.07500], [0.44379, -0.07596],
+             [0.45364, -0.07679], [0.46352, -0.07750], [0.47341, -0.07812], [0.48332, -0.07866],
+             [0.49323, -0.07914], [0.50316, -0.07960], [0.51308, -0.08004], [0.52300, -0.08050],
+             [0.53292, -0.08100], [0.54282, -0.08155], [0.55271, -0.08218], [0.56258, -0.08292],
+             [0.57243, -0.08377], [0.58226, -0.08476], [0.59206, -0.08589], [0.60184, -0.08718],
+             [0.61158, -0.08863], [0.62130, -0.09026], [0.63098, -0.09205], [0.64064, -0.09402],
+             [0.65027, -0.09615], [0.65986, -0.09844], [0.66944, -0.10087], [0.67899, -0.10344],
+             [0.68851, -0.10613], [0.69803, -0.10892], [0.70752, -0.11178], [0.71701, -0.11471],
+             [0.72649, -0.11767], [0.73596, -0.12065], [0.74544, -0.12361], [0.75493, -0.12655],
+             [0.76442, -0.12943], [0.77393, -0.13223], [0.78345, -0.13494], [0.79300, -0.13753],
+             [0.80257, -0.14000], [0.81216, -0.14232], [0.81201, -0.14318]]
+direction = [0.98481, -0.17365]
+"""
+HEINRICH_POLYGON = """polygon_m = [[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]
+direction = [1.0, -1.0]
+"""
+
+
+@pytest.mark.parametrize("name,vertices", [("zhou_teng_2010_case_a", ZT_POLYGON), ("heinrich1992", HEINRICH_POLYGON)])
+def test_shapes_give_the_particles_of_their_polygons(name, vertices):
+    """The truncated-cosine slide of Zhou & Teng and Heinrich's wedge given by their parameters
+    (shape = ...) make the polygons the cases listed as vertices (to their 5 decimals), the same
+    direction, and the same particles, fluid, walls and slide."""
+    import re
+
+    from isph_mpi.case import load_case
+    from isph_mpi.solver import generate_particles
+
+    path = ROOT / "runs" / f"{name}.toml"
+    text = path.read_text()
+    old_text, n = re.subn(r'shape = ".*?\nincline_deg = [^\n]*\n', vertices, text, flags=re.S)
+    assert n == 1
+    new, old = load_case(path), parse_case(old_text, path)
+    a, b = new.slides[0], old.slides[0]
+    assert a.shape != "polygon" and b.shape == "polygon"
+    assert np.allclose(a.polygon_m, b.polygon_m, rtol=0, atol=6e-6)
+    assert np.allclose(np.asarray(a.direction) / np.linalg.norm(a.direction),
+                       np.asarray(b.direction) / np.linalg.norm(b.direction), rtol=0, atol=2e-6)
+    assert a.area_m2 == pytest.approx(b.area_m2, rel=1e-4)
+    xa, ka, _, sa = generate_particles(new)
+    xb, kb, _, sb = generate_particles(old)
+    assert len(xa) == len(xb) and np.array_equal(ka, kb) and np.array_equal(sa, sb)
+    assert np.allclose(xa, xb, rtol=0, atol=1e-5)
 
 
 def test_push_out_of_walls():
