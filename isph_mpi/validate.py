@@ -355,7 +355,7 @@ def _git_hash():
         return "unknown"
 
 
-def write_report(items, failures, report, mode, ranks, wall):
+def write_report(items, failures, report, mode, ranks, wall, git=None):
     from . import __version__
 
     fig_dir = report.parent / report.stem
@@ -363,7 +363,7 @@ def write_report(items, failures, report, mode, ranks, wall):
     mark = {True: "yes", False: "**no**", None: ""}
     lines = [f"# Validation report ({mode})", "",
              f"Written by `python -m isph_mpi validate --{mode}` on {datetime.date.today().isoformat()}: "
-             f"isph_mpi {__version__}, git {_git_hash()}, {ranks} MPI ranks, {_machine()}; "
+             f"isph_mpi {__version__}, git {git or _git_hash()}, {ranks} MPI ranks, {_machine()}; "
              f"{wall / 60:.0f} minutes in all. No safety valve is on in any run.", ""]
     n_ok = sum(r.ok is True for it in items for r in it.rows)
     n_no = sum(r.ok is False for it in items for r in it.rows)
@@ -384,7 +384,7 @@ def write_report(items, failures, report, mode, ranks, wall):
     for name, msg in failures:
         lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
     report.write_text("\n".join(lines))
-    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": _git_hash(), "wall_seconds": wall,
+    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": git or _git_hash(), "wall_seconds": wall,
             "items": {it.name: {"title": it.title, "rows": [r.as_dict() for r in it.rows]} for it in items},
             "failures": dict(failures)}
     report.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
@@ -424,6 +424,7 @@ def main(argv):
     mode = "full" if args.full else "quick"
     v = Validation(out, args.ranks, mode, lambda m: print(m, flush=True))
     t0 = time.time()
+    git = _git_hash()  # the code the runs use (the report is written at the end)
     items, failures = [], []
     for name in args.only or ITEMS:
         try:
@@ -431,7 +432,7 @@ def main(argv):
         except RuntimeError as e:
             failures.append((name, str(e)))
             print(f"[validate] {name}: failed: {e}", flush=True)
-    write_report(items, failures, report, mode, args.ranks, time.time() - t0)
+    write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
     n_no = sum(r.ok is False for it in items for r in it.rows)
     print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
     return 1 if failures else 0

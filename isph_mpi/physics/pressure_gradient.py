@@ -61,8 +61,8 @@ What the measurements point to instead is the impact itself. A 10 cm slab of wat
 2 m/s) gives a steady jet at 1.06 U, but the first particles up the wall reach 2.2 U: the
 velocity at the corner where a free surface meets the wall at impact is singular in
 incompressible flow (Cooker & Peregrine 1995: logarithmic for a flat face), and from 2 to 1 cm
-the fastest particle of the 1 m x 2 m case rises by 3.1 m/s, as (2 U / pi) ln 2 = 3.1 m/s
-predicts. PySPH's weakly compressible WCSPH on the same case at 2 cm (its standard dam-break
+the fastest particle of the 1 m x 2 m case at 0.70 s rises from 14.8 to 18.5 m/s, by about
+(2 U / pi) ln 2 = 3.1-3.7 m/s for the surge's arrival speed U = 7.1-8.4 m/s at the two spacings. PySPH's weakly compressible WCSPH on the same case at 2 cm (its standard dam-break
 scheme) gives the same spike: 11.9 m/s at 0.70 s, up to 83 particles above 8.9 m/s at 0.80 s.
 """
 import numba as nb
