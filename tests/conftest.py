@@ -34,6 +34,13 @@ def run_isph(args, ranks=1, cwd=None, timeout=600):
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def run_mpi_script(script, args, ranks, timeout=600):
+    """``mpirun -n ranks python SCRIPT ARGS`` (serial tests only: a rank never starts mpirun)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    cmd = [MPIRUN, "-n", str(ranks), sys.executable, str(script), *map(str, args)]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
 def run_pvpython(script, args, timeout=300):
     """``pvpython SCRIPT ARGS``: ParaView's own Python and MPI, so the project's environment is
     kept out of it, and no X display (``--png`` makes its own). Returns the completed process."""
@@ -73,6 +80,7 @@ def _world():
 def pytest_configure(config):
     config.addinivalue_line("markers", "serial: runs only in the 1-rank session (starts subprocesses)")
     config.addinivalue_line("markers", "mpi: needs MPI ranks to mean anything")
+    config.addinivalue_line("markers", "oversubscribed: starts more MPI ranks than a 2-core machine has cores")
     rank = _world().Get_rank()
     if _world().Get_size() > 1:
         config.option.basetemp = Path(tempfile.gettempdir()) / f"isph_pytest_{os.getpid()}_r{rank}"
