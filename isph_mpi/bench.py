@@ -1,11 +1,19 @@
-"""Benchmark: the dam break at ~20k and ~100k particles on the ranks this was started with.
+"""Benchmark: the dam break at ~20k and ~100k particles on the ranks this was started with, or
+the time to solution of any case.
 
     mpirun -n 2 python -m isph_mpi bench [--sizes 20000 100000] [--steps 40] [--json FILE] [PETSc options]
+    mpirun -n 2 python -m isph_mpi bench --case CASE.toml --end-time T [--spacing DX] [--json FILE]
 
 For each size it runs ``--warmup`` steps (JIT, first GAMG set-up), then ``--steps`` timed steps
 of the dam break from rest, and prints per-phase times, PPE iterations, particle-steps per second
 and the memory per rank above the start-up baseline (RSS after imports and JIT, before the
 particles exist). Figures also go to a JSON file (default ``bench_results/bench_<ranks>ranks.json``).
+
+With ``--end-time`` it runs ``--case`` from its start to T instead (no snapshots, gauges or
+checkpoints: the time loop alone, after a JIT warm-up on a coarser copy) and reports the time to
+solution in wall seconds per simulated second, with the phase split (default JSON
+``bench_results/time_<case>_<ranks>ranks.json``). Every JSON holds the machine's core count and
+processor model.
 """
 from __future__ import annotations
 
@@ -32,8 +40,13 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=40, help="timed steps per size")
     p.add_argument("--warmup", type=int, default=5, help="untimed steps before timing")
     p.add_argument("--json", help="output JSON file")
-    p.add_argument("--case", default=str(Path(__file__).resolve().parent.parent / "runs" / "dambreak.toml"))
+    p.add_argument("--case", default=str(Path(__file__).resolve().parent.parent / "runs" / "dambreak.toml"),
+                   help="the case (default runs/dambreak.toml)")
+    p.add_argument("--end-time", type=float, help="time to solution: run --case to this time (s)")
+    p.add_argument("--spacing", type=float, help="with --end-time: override particles.spacing_m (m)")
     args = p.parse_args(ours)
+    if args.end_time is not None and not args.end_time > 0:
+        p.error(f"--end-time {args.end_time}: give a positive time in s")
 
     import petsc4py
 
@@ -48,6 +61,8 @@ def main(argv=None):
     comm = MPI.COMM_WORLD
     rank, size = comm.Get_rank(), comm.Get_size()
     base_case = load_case(args.case)
+    if args.end_time is not None:
+        return time_to_solution(base_case, args, comm)
     # JIT warm-up on the coarse case so that compilation is not in the baseline or the timings
     warm = base_case.with_overrides(spacing_m=base_case.spacing_m * 2)
     sim = Simulation(warm, comm)
@@ -116,8 +131,71 @@ def main(argv=None):
     if rank == 0:
         out = Path(args.json or f"bench_results/bench_{size}ranks.json")
         out.parent.mkdir(parents=True, exist_ok=True)
-        import os
-
-        out.write_text(json.dumps({"cores": os.cpu_count(), "results": results}, indent=2) + "\n")
+        out.write_text(json.dumps({**machine(), "results": results}, indent=2) + "\n")
         print(f"\nwritten {out}")
+    return 0
+
+
+def machine():
+    """Core count and processor model of this machine (for the JSON files)."""
+    import os
+    import platform
+
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cores": os.cpu_count(), "cpu_model": model}
+
+
+def time_to_solution(base_case, args, comm):
+    """``bench --case --end-time``: the case's time loop from its start to ``args.end_time``."""
+    import numpy as np
+    from mpi4py import MPI
+
+    from .run import peak_rss_bytes, plan_dt
+    from .solver import Simulation
+
+    rank, size = comm.Get_rank(), comm.Get_size()
+    case = base_case.with_overrides(spacing_m=args.spacing, end_s=args.end_time)
+    warm = case.with_overrides(spacing_m=case.spacing_m * 2)
+    sim = Simulation(warm, comm)
+    sim.initialise()
+    for _ in range(2):
+        sim.step(sim.next_dt())
+    del sim
+    sim = Simulation(case, comm)
+    sim.initialise()
+    n_fluid, n_total = sim.global_counts()
+    comm.Barrier()
+    t0 = time.perf_counter()
+    particle_steps = 0
+    while sim.t < args.end_time - 1e-12:
+        sim.step(plan_dt(sim, args.end_time))
+        particle_steps += comm.allreduce(sim.owned.n_local)
+    comm.Barrier()
+    elapsed = time.perf_counter() - t0
+    simulated = sim.t - case.start_s
+    phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}
+    res = {"case": case.name, "case_file": str(args.case), "spacing_m": case.spacing_m, "n_particles": n_total,
+           "n_fluid": n_fluid, "n_ranks": size, "simulated_seconds": simulated, "wall_seconds": elapsed,
+           "wall_seconds_per_simulated_second": elapsed / simulated, "steps": sim.step_count,
+           "particle_steps_per_second": particle_steps / elapsed, "phase_seconds": phases,
+           "ppe_iterations_mean": float(np.mean(sim.ppe_iterations)), "peak_rss_bytes": peak_rss_bytes(),
+           "ksp": "/".join(sim.solver.view())}
+    if rank == 0:
+        print(f"\n== {case.name}: {n_total} particles ({n_fluid} fluid), dx = {case.spacing_m * 1e3:.3g} mm, "
+              f"{size} rank(s), 0 -> {args.end_time:g} s")
+        print(f"   {elapsed:.1f} s wall time = {res['wall_seconds_per_simulated_second']:.1f} s per simulated second, "
+              f"{sim.step_count} steps, {res['particle_steps_per_second']:.3g} particle-steps/s, "
+              f"PPE {res['ppe_iterations_mean']:.1f} iterations")
+        print("   phases (s, slowest rank): " + ", ".join(f"{k} {v:.2f}" for k, v in phases.items()))
+        out = Path(args.json or f"bench_results/time_{case.name}_{size}ranks.json")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({**machine(), "results": [res]}, indent=2) + "\n")
+        print(f"written {out}")
     return 0
