@@ -63,13 +63,7 @@ def main(argv=None):
     base_case = load_case(args.case)
     if args.end_time is not None:
         return time_to_solution(base_case, args, comm)
-    # JIT warm-up on the coarse case so that compilation is not in the baseline or the timings
-    warm = base_case.with_overrides(spacing_m=base_case.spacing_m * 2)
-    sim = Simulation(warm, comm)
-    sim.initialise()
-    for _ in range(2):
-        sim.step(sim.next_dt())
-    del sim
+    _warm_up(base_case, comm)
     results = []
     for target in args.sizes:
         a = base_case.water[0].box_m[1] - base_case.water[0].box_m[0]
@@ -136,6 +130,17 @@ def main(argv=None):
     return 0
 
 
+def _warm_up(case, comm):
+    """Two steps of a coarser copy of ``case``: the JIT compilation is then out of the baseline
+    memory and out of the timings."""
+    from .solver import Simulation
+
+    sim = Simulation(case.with_overrides(spacing_m=case.spacing_m * 2), comm)
+    sim.initialise()
+    for _ in range(2):
+        sim.step(sim.next_dt())
+
+
 def machine():
     """Core count and processor model of this machine (for the JSON files)."""
     import os
@@ -162,12 +167,7 @@ def time_to_solution(base_case, args, comm):
 
     rank, size = comm.Get_rank(), comm.Get_size()
     case = base_case.with_overrides(spacing_m=args.spacing, end_s=args.end_time)
-    warm = case.with_overrides(spacing_m=case.spacing_m * 2)
-    sim = Simulation(warm, comm)
-    sim.initialise()
-    for _ in range(2):
-        sim.step(sim.next_dt())
-    del sim
+    _warm_up(case, comm)
     sim = Simulation(case, comm)
     sim.initialise()
     n_fluid, n_total = sim.global_counts()

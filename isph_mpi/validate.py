@@ -334,15 +334,10 @@ ITEMS = {"still_tank": still_tank, "front_1x2m": front_1x2m, "koshizuka_oka": ko
 
 # --- the report -------------------------------------------------------------------------------
 def _machine():
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{os.cpu_count()} cores, {model}"
+    from .bench import machine
+
+    m = machine()
+    return f"{m['cores']} cores, {m['cpu_model']}"
 
 
 def _git_hash():
