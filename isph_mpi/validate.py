@@ -155,10 +155,11 @@ def still_tank(v: Validation):
     return it
 
 
-# PySPH's standard WCSPH (its dam_break_2d example: alpha = 0.1, c0 = 10 sqrt(2 g H), h = 1.3 dx) on
-# the same case at dx = 2 cm, run on the development machine: the largest count of fluid particles
-# faster than 8.9 m/s in the 0.05 s snapshots after the impact, and when (helper run, PySPH 1.0b2)
-PYSPH_WCSPH_2CM = "PySPH WCSPH, dx = 2 cm: 83 (t = 0.80 s), up to 21 m/s"
+# PySPH 1.0b2 on the same case at dx = 2 cm (its dam_break_2d example: Wendland quintic, h = 1.3 dx,
+# c0 = 10 sqrt(2 g H), alpha = 0.1, the fixed step 0.125 h/c0, as its adaptive step blew up at the
+# impact), run on the development machine: the largest count of fluid particles faster than
+# 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
+PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
 
 
 def front_1x2m(v: Validation):
@@ -183,7 +184,7 @@ def front_1x2m(v: Validation):
                        front is not None and _band(front, 1.63, 0.02)))
     it.rows.append(Row(f"most fluid particles faster than 2 sqrt(g H) = {ritter:.2f} m/s in a snapshot after the "
                        "impact (0.65 s)", f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
-                       PYSPH_WCSPH_2CM if dx == 0.02 else "", "<= 20", n_fast <= 20))
+                       PYSPH_2CM if dx == 0.02 else "", "<= 20", n_fast <= 20))
     it.rows += health_rows(s, end)
     it.runs.append((f"dx = {dx:g} m", s))
     return it

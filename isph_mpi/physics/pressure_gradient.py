@@ -62,8 +62,9 @@ What the measurements point to instead is the impact itself. A 10 cm slab of wat
 velocity at the corner where a free surface meets the wall at impact is singular in
 incompressible flow (Cooker & Peregrine 1995: logarithmic for a flat face), and from 2 to 1 cm
 the fastest particle of the 1 m x 2 m case at 0.70 s rises from 14.8 to 18.5 m/s, by about
-(2 U / pi) ln 2 = 3.1-3.7 m/s for the surge's arrival speed U = 7.1-8.4 m/s at the two spacings. PySPH's weakly compressible WCSPH on the same case at 2 cm (its standard dam-break
-scheme) gives the same spike: 11.9 m/s at 0.70 s, up to 83 particles above 8.9 m/s at 0.80 s.
+(2 U / pi) ln 2 = 3.1-3.7 m/s for the surge's arrival speed U = 7.1-8.4 m/s at the two spacings. PySPH 1.0b2 on the same case at 2 cm gives the same spike: its standard weakly compressible
+dam-break scheme (WCSPH, alpha = 0.1, fixed step 0.125 h/c0) 11.5 m/s at 0.70 s and up to 62
+particles above 8.9 m/s at 0.80 s; its EDAC scheme 12.7 m/s and 99.
 """
 import numba as nb
 import numpy as np
