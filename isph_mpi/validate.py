@@ -307,8 +307,8 @@ def zhou_teng(v: Validation):
     for who, block in (("isph_mpi", res["gauges"]), ("linear potential flow", res["reference"]["gauges"])):
         for g, c in block.items():
             target, ok = ("<= 20 %", c["rms_over_max"] <= 0.20) if who == "isph_mpi" else ("", None)
-            it.rows.append(Row(f"{who}, {g}: RMS / max |eta| measured, 0-2 s", f"{100 * c['rms_over_max']:.0f} %",
-                               f"max |eta| = {c['max_abs_measured']:.2f} mm", target, ok))
+            it.rows.append(Row(f"{who}, {g}: RMS / largest measured abs(eta), 0-2 s", f"{100 * c['rms_over_max']:.0f} %",
+                               f"largest abs(eta) = {c['max_abs_measured']:.2f} mm", target, ok))
             scored = who == "isph_mpi" and g == "g2"  # the paper scores g2 by R^2 (Table 3)
             it.rows.append(Row(f"{who}, {g}: R^2, 0-2 s", f"{c['r2']:.3f}",
                                "0.931 (the paper's best model)" if g == "g2" else "",
