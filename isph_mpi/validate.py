@@ -4,7 +4,7 @@ Runs the validation cases, post-processes each with its script in ``postprocess/
 one report: ``docs/validation.md`` (a table per case, every figure beside its reference and its
 target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` (the same rows).
 
-* ``--quick`` (default): coarse spacings, about 10 minutes on 2 cores;
+* ``--quick`` (default): coarse spacings, about 5 minutes on 2 cores;
 * ``--full``: the spacings the README quotes (Heinrich 2 and 1 cm, Zhou & Teng 4 mm, the dam
   breaks at H/60), an hour or more.
 
@@ -16,7 +16,9 @@ target is reported only. No safety valve is on in any case (the cases in ``runs/
 and the counters that would reveal one (``wall_crossings``, fast particle-steps, clamped
 negative pressures) are in the table.
 
-This command starts ``mpirun`` itself, so it must not run under ``mpirun``.
+Exit status 0 when every target is met, 1 when a figure misses its target or an item could not
+be run (the report is written either way), 2 for a bad option. This command starts ``mpirun``
+itself, so it must not run under ``mpirun``.
 """
 from __future__ import annotations
 
@@ -390,7 +392,7 @@ def main(argv):
 
     p = argparse.ArgumentParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--quick", action="store_true", help="coarse spacings, about 10 minutes on 2 cores (default)")
+    g.add_argument("--quick", action="store_true", help="coarse spacings, about 5 minutes on 2 cores (default)")
     g.add_argument("--full", action="store_true", help="the spacings the README quotes (an hour or more)")
     p.add_argument("--out", default="output/validation", help="folder for the runs (default output/validation)")
     p.add_argument("--report", default=str(ROOT / "docs" / "validation.md"),
@@ -430,4 +432,4 @@ def main(argv):
     write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
     n_no = sum(r.ok is False for it in items for r in it.rows)
     print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
-    return 1 if failures else 0
+    return 1 if failures or n_no else 0

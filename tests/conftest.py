@@ -78,9 +78,6 @@ def _world():
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "serial: runs only in the 1-rank session (starts subprocesses)")
-    config.addinivalue_line("markers", "mpi: needs MPI ranks to mean anything")
-    config.addinivalue_line("markers", "oversubscribed: starts more MPI ranks than a 2-core machine has cores")
     rank = _world().Get_rank()
     if _world().Get_size() > 1:
         config.option.basetemp = Path(tempfile.gettempdir()) / f"isph_pytest_{os.getpid()}_r{rank}"
@@ -91,9 +88,15 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(config, items):
     if _world().Get_size() > 1:
-        skip = pytest.mark.skip(reason="serial test: starts subprocesses; run in the 1-rank session")
+        skip = pytest.mark.skip(reason="serial test (it starts subprocesses, or runs serial code only): "
+                                       "run in the 1-rank session")
         for item in items:
             if "serial" in item.keywords:
+                item.add_marker(skip)
+    else:
+        skip = pytest.mark.skip(reason="compares several ranks with one: run under mpirun -n 2 (tools/test.sh)")
+        for item in items:
+            if "multirank" in item.keywords:
                 item.add_marker(skip)
 
 

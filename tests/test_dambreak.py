@@ -62,6 +62,7 @@ def test_conservation_during_surge(surge):
     assert abs(sim.fluid_volume() / surge["vol0"] - 1) < 0.005
 
 
+@pytest.mark.multirank
 @pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 1e-6), (True, 0.05, 1e-9)])
 def test_one_and_two_ranks_agree(shifting, t_end, tol):
     """The dam break with a tight PPE tolerance on the world communicator (1 or 2 ranks) and on

@@ -116,6 +116,7 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     assert r[ok][-1] < 0.5 * r[k]
 
 
+@pytest.mark.multirank
 def test_gauges_on_one_and_two_ranks_agree():
     """The Heinrich gauges (x = 3, 4, 5 m: on both sides of the 2-rank slab cut) over the first
     0.2 s, sampled every 0.01 s, on one rank (each rank runs it on its own core) and on the world

@@ -59,6 +59,7 @@ def test_restart_on_the_same_ranks_is_bit_for_bit(runs):
     assert times == sorted(set(times)) and all(f.is_file() for _, f in steps)
 
 
+@pytest.mark.multirank
 def test_restart_on_one_rank_agrees_to_solver_tolerance(runs):
     c, base, straight, _, _ = runs
     comm = MPI.COMM_WORLD

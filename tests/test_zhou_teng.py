@@ -71,7 +71,7 @@ def test_g1_follows_the_measured_drop_over_the_slide(early):
     assert np.all(np.abs(g[_until(g[:, 0], T_RISE), 2]) < 1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the trough over the slide comes out 36-43 % too deep at "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known defect: the trough over the slide comes out 36-43 % too deep at "
                    "dx = 6 mm (-5.3 to -5.6 mm against -3.9 mm), as deep as linear potential flow gives "
                    "it from the same inputs (-5.1 mm)")
 def test_leading_trough_depth(early):
