@@ -24,6 +24,8 @@ import sys
 import time
 from pathlib import Path
 
+from .host import machine
+
 
 def _rss():
     from .run import current_rss_bytes
@@ -141,22 +143,6 @@ def _warm_up(case, comm):
         sim.step(sim.next_dt())
 
 
-def machine():
-    """Core count and processor model of this machine (for the JSON files)."""
-    import os
-    import platform
-
-    model = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cores": os.cpu_count(), "cpu_model": model}
-
-
 def time_to_solution(base_case, args, comm):
     """``bench --case --end-time``: the case's time loop from its start to ``args.end_time``."""
     import numpy as np
@@ -173,11 +159,12 @@ def time_to_solution(base_case, args, comm):
     n_fluid, n_total = sim.global_counts()
     comm.Barrier()
     t0 = time.perf_counter()
-    particle_steps = 0
+    particle_steps = 0  # this rank's; summed over the ranks once, after the loop
     while sim.t < args.end_time - 1e-12:
         sim.step(plan_dt(sim, args.end_time))
-        particle_steps += comm.allreduce(sim.owned.n_local)
+        particle_steps += sim.owned.n_local
     comm.Barrier()
+    particle_steps = comm.allreduce(particle_steps)
     elapsed = time.perf_counter() - t0
     simulated = sim.t - case.start_s
     phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}

@@ -5,7 +5,6 @@ import logging
 import os
 import platform
 import resource
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -14,24 +13,13 @@ import numpy as np
 from mpi4py import MPI
 
 from . import __version__
+from .host import git_hash
 from .io.checkpoint import write_checkpoint
 from .io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
 from .monitors import Monitors
 from .solver import RunFailure, Simulation
 
 log = logging.getLogger("isph_mpi")
-
-
-def git_hash():
-    try:
-        root = Path(__file__).resolve().parent.parent
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
-        h = out.stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return (h + ("-dirty" if dirty else "")) if h else "unknown"
-    except Exception:
-        return "unknown"
 
 
 def provenance(case, comm, solver):

@@ -31,11 +31,12 @@ import shutil
 import subprocess
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .host import git_hash, machine
 
 ROOT = Path(__file__).resolve().parent.parent
 POST = ROOT / "postprocess"
@@ -133,7 +134,8 @@ def health_rows(summary, end_s):
 
 
 def _snapshots(folder):
-    sys.path.insert(0, str(POST))
+    if str(POST) not in sys.path:
+        sys.path.insert(0, str(POST))
     from common import snapshots
 
     return snapshots(folder)
@@ -336,20 +338,8 @@ ITEMS = {"still_tank": still_tank, "front_1x2m": front_1x2m, "koshizuka_oka": ko
 
 # --- the report -------------------------------------------------------------------------------
 def _machine():
-    from .bench import machine
-
     m = machine()
     return f"{m['cores']} cores, {m['cpu_model']}"
-
-
-def _git_hash():
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
-        return out.stdout.strip() + (" (with uncommitted changes)" if dirty else "") if out.returncode == 0 else "unknown"
-    except OSError:
-        return "unknown"
 
 
 def write_report(items, failures, report, mode, ranks, wall, git=None):
@@ -360,7 +350,7 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
     mark = {True: "yes", False: "**no**", None: ""}
     lines = [f"# Validation report ({mode})", "",
              f"Written by `python -m isph_mpi validate --{mode}` on {datetime.date.today().isoformat()}: "
-             f"isph_mpi {__version__}, git {git or _git_hash()}, {ranks} MPI ranks, {_machine()}; "
+             f"isph_mpi {__version__}, git {git or git_hash()}, {ranks} MPI ranks, {_machine()}; "
              f"{wall / 60:.0f} minutes in all. No safety valve is on in any run.", ""]
     n_ok = sum(r.ok is True for it in items for r in it.rows)
     n_no = sum(r.ok is False for it in items for r in it.rows)
@@ -381,7 +371,7 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
     for name, msg in failures:
         lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
     report.write_text("\n".join(lines))
-    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": git or _git_hash(), "wall_seconds": wall,
+    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(), "wall_seconds": wall,
             "items": {it.name: {"title": it.title, "rows": [r.as_dict() for r in it.rows]} for it in items},
             "failures": dict(failures)}
     report.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
@@ -421,7 +411,7 @@ def main(argv):
     mode = "full" if args.full else "quick"
     v = Validation(out, args.ranks, mode, lambda m: print(m, flush=True))
     t0 = time.time()
-    git = _git_hash()  # the code the runs use (the report is written at the end)
+    git = git_hash()  # the code the runs use (the report is written at the end)
     items, failures = [], []
     for name in args.only or ITEMS:
         try:
