@@ -12,9 +12,10 @@ Each case runs as ``mpirun -n RANKS python -m isph_mpi CASE --spacing DX --end-t
 own output folder under ``--out`` (default ``output/validation``). A run that goes unstable is a
 result, not an error: its row says where it stopped, and its partial series are still scored.
 The targets are the ones the project holds itself to (the issues' "must show"); a figure with no
-target is reported only. No safety valve is on in any case (the cases in ``runs/`` have none),
-and the counters that would reveal one (``wall_crossings``, fast particle-steps, clamped
-negative pressures) are in the table.
+target is reported only. No case runs with the speed cap or the push-out (the cases in
+``runs/`` have neither); the negative-pressure clamp is on where a case keeps the default (all
+but Zhou & Teng), and every table counts the particle-steps it clamped, beside the counters of
+what the other valves would hide (``wall_crossings``, fast particle-steps).
 
 Exit status 0 when every target is met, 1 when a figure misses its target or an item could not
 be run (the report is written either way), 2 for a bad option. This command starts ``mpirun``
@@ -351,7 +352,8 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
     lines = [f"# Validation report ({mode})", "",
              f"Written by `python -m isph_mpi validate --{mode}` on {datetime.date.today().isoformat()}: "
              f"isph_mpi {__version__}, git {git or git_hash()}, {ranks} MPI ranks, {_machine()}; "
-             f"{wall / 60:.0f} minutes in all. No safety valve is on in any run.", ""]
+             f"{wall / 60:.0f} minutes in all. No run has the speed cap or the push-out on; the "
+             "negative-pressure clamp acts where a case keeps it, and each table counts its particle-steps.", ""]
     n_ok = sum(r.ok is True for it in items for r in it.rows)
     n_no = sum(r.ok is False for it in items for r in it.rows)
     lines += [f"Targets met: {n_ok} of {n_ok + n_no}.", ""]
