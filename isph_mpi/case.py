@@ -1,6 +1,6 @@
 """Case files: TOML -> validated, typed objects, before any rank allocates particle memory.
 
-A case file is data (STYLE.md 1): geometry, water, gauges, output times and solver options,
+A case file is data: geometry, water, gauges, output times and solver options,
 with units in the key names. Every problem is reported as one :class:`CaseError` naming the key
 and the fix; the command line turns it into one line on stderr and exit status 2.
 """

@@ -7,7 +7,7 @@ owned and halo particles, and the results are combined with one reduction.
 * Gauge elevation at ``x_g``: going up the vertical line through ``x_g`` from the bed, the point
   where the indicator first drops through 1/2 (sampled every dx/4, refined by linear
   interpolation; spray above the water column does not count), minus the still-water level
-  y = 0 (DESIGN.md section 3). The indicator falls through 1/2 half a spacing above the top
+  y = 0 (docs/method.md §10). The indicator falls through 1/2 half a spacing above the top
   particle row, which is where the water's surface is: still water reads 0 (to 2e-5 m).
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the

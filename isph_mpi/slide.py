@@ -1,4 +1,4 @@
-"""Rigid slides: one degree of freedom along a straight incline (DESIGN.md section 2).
+"""Rigid slides: one degree of freedom along a straight incline (docs/method.md §2).
 
 The slide is a set of boundary particles (kind 2) that translate rigidly by ``s(t)`` along the
 unit vector ``t_hat`` pointing down the incline. Its state ``(s, s_dot, s_ddot)`` is global: every

@@ -1,6 +1,6 @@
 """The ISPH time loop: the only place where physics, MPI, PETSc and files meet.
 
-One step (DESIGN.md sections 3 and 4), as :meth:`Simulation.step` reads:
+One step (docs/method.md §3), as :meth:`Simulation.step` reads:
 
 1. migrate particles to the slab that owns them (recut slabs when unbalanced)
 2. halo exchange at r^n, neighbour lists at r^n

@@ -274,7 +274,7 @@ def heinrich(v: Validation):
     v.post("heinrich_plots.py", fine)
     res = json.loads((fine / "heinrich.json").read_text())
     sl = s["slides"][0]
-    it.rows.append(Row("wedge stop time (s)", _num(sl["stop_time_s"], "{:.3f}"), "about 1 (DESIGN.md)", "0.9-1.1",
+    it.rows.append(Row("wedge stop time (s)", _num(sl["stop_time_s"], "{:.3f}"), "about 1 (expected for the free wedge)", "0.9-1.1",
                        sl["stop_time_s"] is not None and 0.9 <= sl["stop_time_s"] <= 1.1))
     it.rows.append(Row("wedge peak speed (m/s)", f"{sl['peak_speed_m_s']:.3f}", "", ""))
     for g, c in res["crests"].items():

@@ -1,4 +1,4 @@
-"""Every case in runs/ is valid and runs a few steps (STYLE.md 9), and the failure causes stop a
+"""Every case in runs/ is valid and runs a few steps, and the failure causes stop a
 run with exit status 3 and one message."""
 import os
 import subprocess

@@ -1,4 +1,4 @@
-"""Hydrostatic tank, 1 m of water in a 1 m wide tank at dx = 2 cm, 2 s (DESIGN.md section 6.1)."""
+"""Hydrostatic tank, 1 m of water in a 1 m wide tank at dx = 2 cm, 2 s."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Checkpoints: one HDF5 file per rank plus a JSON marker written last (DESIGN.md section 5).
+"""Checkpoints: one HDF5 file per rank plus a JSON marker written last (docs/method.md §11).
 
 Layout inside a run's output folder::
 

@@ -3,7 +3,7 @@
 ``c`` is about 1 inside the water and falls through 1/2 about dx/2 beyond the last row of
 particles, at the kinematic free surface and at walls alike. Used for the fluid area (volume
 per unit width), for gauges (the surface at a gauge is where ``c`` drops through 1/2 going up a
-vertical line, DESIGN.md section 3) and for run-up.
+vertical line, docs/method.md §10) and for run-up.
 """
 import numba as nb
 import numpy as np

@@ -21,8 +21,8 @@ mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradien
     G_ij = rho0 [ (u*_i - u_j) . n_j / dt ] n_j  +  rho0 lambda_i (g - a_j)_tangential
 
 Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
-(so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, DESIGN.md
-section 3). Its tangential part is the hydrostatic estimate, scaled by
+(so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, docs/method.md
+§5). Its tangential part is the hydrostatic estimate, scaled by
 ``lambda_i = clip((g - a_i) . g / |g|^2, 0, 1)`` from the fluid particle's lagged acceleration:
 1 at rest, 0 in free fall, so a jet running along a wall is not held up by a hydrostatic
 extension. Tried and withdrawn (each broke the still tank or the dam break): a one-sided normal
