@@ -11,6 +11,7 @@ from isph_mpi.solver import FLUID, Simulation
 A = 0.146
 G = 9.81
 REF = DATA / "dam_break_2d_3d_reference"
+VOLUME_TOL = 0.004  # measured +0.20 % over the surge (2 ranks)
 
 
 def front(comm, sim):
@@ -25,11 +26,11 @@ def surge():
     sim = Simulation(case("dambreak"), comm)
     sim.initialise()
     n0 = sim.global_counts()
-    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    vol0 = sim.fluid_volume()
     series = []
     t_end = 2.5 / np.sqrt(2 * G / A)
     run_to(sim, t_end, on_step=lambda s: series.append((s.t * np.sqrt(2 * G / A), front(comm, s))))
-    return dict(sim=sim, series=np.array(series), n0=n0, mass0=mass0, vol0=vol0)
+    return dict(sim=sim, series=np.array(series), n0=n0, vol0=vol0)
 
 
 def test_surge_front_against_experiment_and_mps(surge):
@@ -58,20 +59,23 @@ def test_surge_front_against_experiment_and_mps(surge):
 def test_conservation_during_surge(surge):
     sim = surge["sim"]
     assert sim.global_counts() == surge["n0"]
-    assert sim.total_mass() == pytest.approx(surge["mass0"], rel=1e-14)
-    assert abs(sim.fluid_volume() / surge["vol0"] - 1) < 0.005
+    # (every particle keeps its mass: a total-mass check would re-add fixed numbers)
+    change = sim.fluid_volume() / surge["vol0"] - 1
+    print(f"fluid volume change over the surge: {100 * change:+.3f} %")
+    assert abs(change) < VOLUME_TOL
 
 
 @pytest.mark.multirank
-@pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 1e-6), (True, 0.05, 1e-9)])
+@pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 1e-12), (True, 0.05, 3e-10)])
 def test_one_and_two_ranks_agree(shifting, t_end, tol):
     """The dam break with a tight PPE tolerance on the world communicator (1 or 2 ranks) and on
     one rank: positions agree within ``tol``. Every rank runs the 1-rank reference on its own core.
 
-    Without particle shifting the two agree to 1e-14 m after 0.1 s. Shifting makes the particle
-    arrangement chaotic: round-off differences (1e-16 m, from the order of the sums) grow about
-    tenfold every five steps after the first 40 (measured), passing 1e-6 m near t = 0.1 s, so with
-    shifting the check is over the first 0.05 s, to 1e-9 m.
+    Without particle shifting the two agree to 1e-13 m after 0.1 s (9.9e-14 m measured; bound
+    1e-12 m). Shifting makes the particle arrangement chaotic: round-off differences (1e-16 m, from
+    the order of the sums) grow about tenfold every five steps after the first 40 (measured),
+    passing 1e-6 m near t = 0.1 s, so with shifting the check is over the first 0.05 s (36 steps),
+    to 3e-10 m (1.1e-10 m measured).
     """
     world = MPI.COMM_WORLD
     tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}
@@ -92,6 +96,7 @@ def test_one_and_two_ranks_agree(shifting, t_end, tol):
     assert np.array_equal(ref["gid"], par["gid"])
     dev = float(np.max(np.abs(ref["x"] - par["x"])))
     dev = world.allreduce(dev, op=MPI.MAX)
+    print(f"shifting {shifting}: 1 vs {world.Get_size()} ranks differ by {dev:.2e} m after {n_par} steps")
     assert dev < tol, f"largest position difference {dev:.3g} m"
 
 

@@ -52,8 +52,10 @@ def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
     sim, series, _ = wedge_run
     t, s, v = series.T
     m = sim.slides[0]
-    assert m.state.stopped and m.state.s == pytest.approx(0.693, abs=1e-3)
-    assert 0.75 <= m.stop_time <= 1.1, m.stop_time
+    # the stop itself (s = 0.693 m) is the case's stop_distance_m: not asserted, it is the input
+    assert m.state.stopped
+    print(f"stop time {m.stop_time:.3f} s")
+    assert 0.93 <= m.stop_time <= 1.02, m.stop_time  # measured 0.973 s (2 ranks)
     early = t < 0.2
     assert np.all(np.diff(v[early]) > 0)  # accelerates from rest
     a0 = v[early][-1] / t[early][-1]
@@ -61,50 +63,63 @@ def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
     # buoyancy-and-added-mass estimate of the ln cosh law (gamma = 2, C_m = 1: g sin45 / 3)
     assert 9.81 * 0.7071 / 3 * 0.7 < a0 < 9.81 * 0.7071 * 0.5
     print(f"peak speed {m.peak_speed:.3f} m/s, stop time {m.stop_time:.3f} s")
-    assert 0.8 < m.peak_speed < 2.0
+    assert 0.95 < m.peak_speed < 1.15  # measured 1.049 m/s (2 ranks)
 
 
 def test_hardly_any_fluid_inside_wedge_or_walls(wedge_run):
     """The detector (Simulation.wall_crossings, fluid behind a wall line or inside the wedge at
-    the end of a step) with no push-out valve: measured 1.1e-4 (2 ranks) to 1.3e-4 (1 rank) of
-    the fluid particle-steps at 2 cm (the issue asks for 1e-5; not met), and at no step more than
-    2 particles more than dx/4 past a wall line or inside the wedge."""
+    the end of a step) with no push-out valve: measured 1.3e-4 (1 rank) to 1.4e-4 (2 ranks) of
+    the fluid particle-steps at 2 cm (the target is 1e-5, not met), and at no
+    step more than 4 particles more than dx/4 past a wall line or inside the wedge."""
     sim, _, inside = wedge_run
     crossings = sim.comm.allreduce(sim.wall_crossings)
     n_fluid = sim.global_counts()[0]
     frac = crossings / (n_fluid * sim.step_count)
     print(f"wall crossings {crossings} = {frac:.2e} of the fluid particle-steps; at most {inside.max()} at once")
     assert frac < 3e-4
-    assert inside.max() <= 5, f"{inside.max()} fluid particles inside the wedge or a wall"
+    assert inside.max() <= 8, f"{inside.max()} fluid particles inside the wedge or a wall"
 
 
 def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
     """The leading crest (first maximum above 5 mm) reaches x = 3, 4, 5 m at times whose slope is
-    within 10 % of sqrt(g h), h = 1 m (measured 0.925 sqrt(gh) in the full run; the crest slows
-    a little between the gauges: dispersion)."""
+    0.91 sqrt(g h) within 0.03, h = 1 m (measured 0.91 at 2 cm: the crest slows a little between the
+    gauges, dispersion)."""
     sim = wedge_run[0]
     g = sim.gauge_series
-    arrivals = [first_crest_above(g[:, 0], g[:, k + 1], 0.005)[0] for k in range(3)]
+    crests = [first_crest_above(g[:, 0], g[:, k + 1], 0.005) for k in range(3)]
+    arrivals = [c[0] for c in crests]
     assert None not in arrivals, arrivals
     speed = np.polyfit(arrivals, [3.0, 4.0, 5.0], 1)[0]
-    print(f"crest arrivals {arrivals}, speed {speed:.3f} m/s = {speed / np.sqrt(9.81):.3f} sqrt(gh)")
-    assert abs(speed / np.sqrt(9.81) - 1.0) < 0.10
+    heights = np.array([c[1] for c in crests])
+    print(f"crest arrivals {arrivals}, heights {np.round(100 * heights, 2)} cm, speed {speed:.3f} m/s = "
+          f"{speed / np.sqrt(9.81):.3f} sqrt(gh)")
+    assert abs(speed / np.sqrt(9.81) - 0.91) < 0.03
+
+
+def test_leading_crest_heights(wedge_run):
+    """The leading crest's height at x = 3, 4 and 5 m, against the figures the README gives for
+    2 cm (6.58 / 4.45 / 3.77 cm on 2 ranks): within 3 mm, about twice the spread between rank
+    counts and runs (shifting makes the particle arrangement chaotic)."""
+    g = wedge_run[0].gauge_series
+    heights = np.array([first_crest_above(g[:, 0], g[:, k + 1], 0.005)[1] for k in range(3)])
+    print(f"leading crest heights {np.round(100 * heights, 2)} cm")
+    assert np.all(np.abs(heights - np.array([0.0658, 0.0445, 0.0377])) < 0.003), heights
 
 
 def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     """The splash above the wedge settles instead of turning into a cloud of fast particles (the
     defect of the plain corrected pressure gradient, see isph_mpi.physics.pressure_gradient):
     with no speed limit, after 1.5 s at most 0.1 % of the fluid particles are faster than 3 m/s
-    at any step, and the fluid volume is kept within 0.5 %. The
-    leading wave runs up the 15 deg beach by more than 5 cm and runs down again to less than
-    half of that by 3 s."""
+    at any step (measured: 2 particles, 0.015 %), and the fluid volume is kept within 0.3 %
+    (measured +0.12 %). The leading wave runs up the 15 deg beach by 12.0 cm (within 3 cm) at
+    about 2 s and runs down again to less than 3 cm by 3 s (measured 1.4 cm)."""
     sim = wedge_run[0]
     n_fluid = sim.global_counts()[0]
     worst = int(sim.fast_after_1_5.max())
     print(f"at most {worst} fluid particles faster than 3 m/s after 1.5 s ({100 * worst / n_fluid:.3f} %), "
           f"volume change {100 * sim.volume_change:+.2f} %")
     assert worst <= 0.001 * n_fluid, f"{worst} fluid particles faster than 3 m/s"
-    assert abs(sim.volume_change) < 0.005, f"fluid volume changed by {100 * sim.volume_change:.2f} %"
+    assert abs(sim.volume_change) < 0.003, f"fluid volume changed by {100 * sim.volume_change:.2f} %"
     t, r = sim.runup_series[:, 0], sim.runup_series[:, 1]
     ok = np.isfinite(r)
     # a running median over 0.05 s drops the one-sample spikes of a film or a drop on the beach
@@ -112,15 +127,16 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
                   for i in range(len(r))])
     k = int(np.argmax(np.where(ok, r, -np.inf)))
     print(f"largest run-up {r[k]:.3f} m at {t[k]:.2f} s; at 3 s {r[ok][-1]:.3f} m")
-    assert r[k] > 0.05
-    assert r[ok][-1] < 0.5 * r[k]
+    assert abs(r[k] - 0.12) < 0.03 and 1.8 < t[k] < 2.2
+    assert r[ok][-1] < 0.03
 
 
 @pytest.mark.multirank
 def test_gauges_on_one_and_two_ranks_agree():
     """The Heinrich gauges (x = 3, 4, 5 m: on both sides of the 2-rank slab cut) over the first
     0.2 s, sampled every 0.01 s, on one rank (each rank runs it on its own core) and on the world
-    communicator, with a tight PPE tolerance: the series agree to 1e-6 m."""
+    communicator, with a tight PPE tolerance: the series agree to 1e-12 m (measured 2.3e-15 m on
+    1 against 2 ranks: round-off, which shifting amplifies only later)."""
     world = MPI.COMM_WORLD
     tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}
 
@@ -137,4 +153,4 @@ def test_gauges_on_one_and_two_ranks_agree():
     dev = world.allreduce(float(np.max(np.abs(ref[:, 1:] - par[:, 1:]))), op=MPI.MAX)
     print(f"1 vs {world.Get_size()} ranks: gauges differ by at most {dev:.2e} m over 0.2 s; "
           f"slab cuts {sim.cuts[1:-1]}")
-    assert dev < 1e-6
+    assert dev < 1e-12

@@ -16,12 +16,12 @@ def tank():
     sim = Simulation(case("hydrostatic"), comm)
     sim.initialise()
     start = gather_by_gid(comm, sim)
-    mass0, vol0 = sim.total_mass(), sim.fluid_volume()
+    vol0 = sim.fluid_volume()
     speeds = []
     run_to(sim, 2.0, on_step=lambda s: speeds.append(
         comm.allreduce(float(np.max(np.hypot(*s.owned.v[s.owned.kind == FLUID].T))), op=MPI.MAX)))
     end = gather_by_gid(comm, sim)
-    return dict(sim=sim, start=start, end=end, mass0=mass0, vol0=vol0, speeds=np.array(speeds))
+    return dict(sim=sim, start=start, end=end, vol0=vol0, speeds=np.array(speeds))
 
 
 def test_pressure_is_hydrostatic(tank):
@@ -29,11 +29,16 @@ def test_pressure_is_hydrostatic(tank):
     fl = e["kind"] == FLUID
     err = e["p"][fl] - RHO0 * G * (H - e["x"][fl, 1])
     rms = np.sqrt(np.mean(err ** 2))
-    assert rms < 0.01 * RHO0 * G * H, f"RMS pressure error {rms:.2f} Pa"
+    print(f"RMS of p - rho0 g (H - y): {rms:.3f} Pa")
+    # measured 0.26 Pa (2 ranks); the surface offset rho0 g dx/2 this rule removed was 98.1 Pa
+    assert rms < 0.6, f"RMS pressure error {rms:.2f} Pa"
 
 
 def test_particles_stay_at_rest(tank):
-    assert tank["speeds"].max() < 0.01, f"largest speed {tank['speeds'].max():.3g} m/s"
+    print(f"largest speed over 2 s: {tank['speeds'].max():.3g} m/s")
+    # measured 3.4e-4 m/s, at the first step (the start from the lattice); 1.1e-4 m/s at 2 s
+    assert tank["speeds"].max() < 7e-4, f"largest speed {tank['speeds'].max():.3g} m/s"
+    assert tank["speeds"][-1] < 2.5e-4, f"speed at 2 s {tank['speeds'][-1]:.3g} m/s"
 
 
 def test_free_surface_flat(tank):
@@ -55,14 +60,16 @@ def test_conservation(tank):
     s, e = tank["start"], tank["end"]
     sim = tank["sim"]
     assert np.array_equal(s["gid"], e["gid"]) and np.array_equal(s["kind"], e["kind"])
-    assert sim.total_mass() == pytest.approx(tank["mass0"], rel=1e-14)
-    assert abs(sim.fluid_volume() / tank["vol0"] - 1) < 0.005
+    # (every particle keeps its mass: a total-mass check would re-add fixed numbers)
+    change = sim.fluid_volume() / tank["vol0"] - 1
+    print(f"fluid volume change {100 * change:+.4f} %")
+    assert abs(change) < 1e-3
 
 
 def test_wall_probes_read_the_hydrostatic_pressure(tank):
     """Probes on the tank's right wall (and one on the floor) read rho0 g (H - y): the kernel
     average carries each particle's pressure to the wall point along g (isph_mpi.monitors).
-    Within 1 % of rho0 g H; a probe above the water reads 0."""
+    Within 1 Pa (measured 0.3 Pa: 1e-4 of rho0 g H); a probe above the water reads 0."""
     from isph_mpi.case import Probe
     from isph_mpi.monitors import Monitors
 
@@ -74,5 +81,5 @@ def test_wall_probes_read_the_hydrostatic_pressure(tank):
     exact = [RHO0 * G * d for d in depths] + [RHO0 * G * H, 0.0]
     err = np.abs(p - exact)
     print("probes", np.round(p, 1), "exact", exact)
-    assert np.all(err < 0.01 * RHO0 * G * H), err
+    assert np.all(err < 1.0), err
     assert p[-1] == 0.0

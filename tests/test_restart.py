@@ -81,7 +81,8 @@ def test_restart_on_one_rank_agrees_to_solver_tolerance(runs):
         pieces = (all(f.is_file() for f in listed), sorted({f.stem[-5:] for f in listed}), listed[-1].stem[-5:])
     err, pieces = comm.bcast((err, pieces if comm.rank == 0 else None), root=0)
     print(f"1-rank restart vs 2-rank run: |dx| {err[0]:.2e} m, |dp| {err[1]:.2e} Pa, gauges {err[2]:.2e} m")
-    assert err[0] < 1e-7 and err[1] < 1.0 and err[2] < 1e-5
+    # measured 1.9e-10 m, 2.1e-4 Pa and 0 m (PPE rtol 1e-8 on a different rank count)
+    assert err[0] < 1e-9 and err[1] < 1e-3 and err[2] < 1e-9
     assert pieces == (True, [f"r{r:04d}" for r in range(comm.size)], "r0000")
 
 

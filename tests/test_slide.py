@@ -142,15 +142,23 @@ def test_stop_time_ends_an_lncosh_motion_at_rest():
 
 
 def test_lncosh_law():
+    """The ln cosh motion is the one of a body released from rest under its reduced weight with
+    added mass and a quadratic drag that balances the weight at the terminal speed u_t (Watts
+    1998): s'' = a0 (1 - s'^2/u_t^2), a0 = g sin(theta) (gamma - 1)/(gamma + C_m). Checked on
+    that equation of motion, by finite differences of the slide's positions, not on the formula."""
     c = _case(WEDGE.replace("stop_distance_m = 0.2", "stop_distance_m = 2.0")
               + 'motion = "lncosh"\nterminal_velocity_m_s = 1.5\nadded_mass_coefficient = 1.0\n')
     m = SlideMotion(c.slides[0], (0.0, -G))
-    a0 = G * math.sin(math.pi / 4) * (2.0 - 1.0) / (2.0 + 1.0)
-    t0, s0 = 1.5 / a0, 1.5 ** 2 / a0
-    for t in [0.1, 0.5, 1.0]:
-        st = m.advance(t, 0.0, (0.0, 0.0))
-        assert st.s == pytest.approx(s0 * math.log(math.cosh(t / t0)), rel=1e-12)
-        assert st.v == pytest.approx(1.5 * math.tanh(t / t0), rel=1e-12)
+    gamma = 2.0  # the wedge's specific gravity in WEDGE
+    a0 = G * math.sin(math.pi / 4) * (gamma - 1.0) / (gamma + 1.0)
+    assert m.advance(0.0, 0.0, (0.0, 0.0)).s == 0.0
+    d = 1e-4
+    for t in [0.1, 0.5, 1.0, 1.5]:  # before the braking for the stop at 2 m
+        s_m, s_0, s_p = (m.advance(t + e, 0.0, (0.0, 0.0)).s for e in (-d, 0.0, d))
+        v = (s_p - s_m) / (2 * d)
+        acc = (s_p - 2 * s_0 + s_m) / d ** 2
+        assert v == pytest.approx(m.advance(t, 0.0, (0.0, 0.0)).v, rel=1e-6)
+        assert acc == pytest.approx(a0 * (1.0 - v ** 2 / 1.5 ** 2), rel=1e-4), t
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.3])

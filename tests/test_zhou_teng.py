@@ -1,24 +1,20 @@
 """Zhou & Teng (2010) Case A (NTHMP BP11), prescribed measured motion, at dx = 6 mm on the
 ranks of the session: the leading trough over the slide (gauge g1) forms as measured.
 
-The run goes to 0.5 s, past the modelled trough (0.40 s at 6 mm). Over 0 <= t <= 0.35 s (the
+The run goes to 0.5 s, past the modelled trough (0.43 s at 6 mm). Over 0 <= t <= 0.35 s (the
 slide accelerating from rest, up to the measured trough at 0.30-0.35 s): RMS of (model -
-measured) at g1 at most 25 % of the measured largest |eta| (the issue's measure, whose target is
-20 % over 0-2 s; round-off differences, from threaded BLAS in the solver's coarse grid
-presumably, grow by some per cent in the flow over the slide by 0.35 s), and g2, not reached yet
-by the waves, within 1 mm of still water. Known defect (strict xfail): the trough is deeper
-than measured by more than the issue's 20 % (6 mm, eddy viscosity on as the case sets: -5.3 to
--5.6 mm at 0.40-0.41 s from run to run, against -3.9 mm at 0.30-0.35 s, -36 to -43 %; laminar
--5.0 mm, -28 %; -35 % before wall gaps stopped counting as free surface). The full
-2 s comparison is postprocess/bp11_compare.py on a run of runs/zhou_teng_2010_case_a.toml
-(dx = 4 mm, README: known limitations).
+measured) at g1 at most 22 % of the measured largest |eta| (11 % measured on 2 ranks), and g2,
+not reached yet by the waves, within 1 mm of still water. Known defect (strict xfail): the
+trough is deeper than measured by more than 20 % (6 mm: -5.76 mm at 0.43 s against -3.9 mm at
+0.30-0.35 s, -48 %). The full 2 s comparison is postprocess/bp11_compare.py on a run of
+runs/zhou_teng_2010_case_a.toml (dx = 4 mm, README: known limitations).
 
 The same inputs (geometry, measured motion) solved independently by linear potential flow
 (isph_mpi.potential_flow, checked against exact linear theory in test_potential_flow.py) give
 the same too-deep, late trough (-5.06 mm at 0.41 s): the model follows its inputs, and the
 difference from the measurement is in the inputs. So g1 is also held to that reference over
-the whole 0.5 s: RMS within 15 % of its largest |eta| (11 % measured) and the deepest point
-within 0.03 s (0.002 s)."""
+the whole 0.5 s: RMS within 15 % of its largest |eta| (14 % measured) and the deepest point
+within 0.03 s (0.020 s measured)."""
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -67,12 +63,12 @@ def test_g1_follows_the_measured_drop_over_the_slide(early):
     k = np.argmin(g[:, 1])
     print(f"g1 to {T_RISE} s: RMS {100 * err:.0f} % of max |eta|; deepest {1000 * g[k, 1]:.2f} mm at "
           f"{g[k, 0]:.3f} s (measured {1000 * g1.min():.2f} mm)")
-    assert err <= 0.25
+    assert err <= 0.22  # measured 11 % (2 ranks)
     assert np.all(np.abs(g[_until(g[:, 0], T_RISE), 2]) < 1e-3)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known defect: the trough over the slide comes out 36-43 % too deep at "
-                   "dx = 6 mm (-5.3 to -5.6 mm against -3.9 mm), as deep as linear potential flow gives "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known defect: the trough over the slide comes out 48 % too deep at "
+                   "dx = 6 mm (-5.76 mm against -3.9 mm), as deep as linear potential flow gives "
                    "it from the same inputs (-5.1 mm)")
 def test_leading_trough_depth(early):
     g, td, g1 = _g1(early)
@@ -86,5 +82,5 @@ def test_g1_follows_linear_potential_flow(early, potential_flow):
     k, j = np.argmin(g[:, 1]), np.argmin(eta_ref[:, 0])
     print(f"g1 against linear potential flow to {T_END} s: RMS {100 * err:.0f} %; deepest {1000 * g[k, 1]:.2f} mm "
           f"at {g[k, 0]:.3f} s (potential flow {1000 * eta_ref[j, 0]:.2f} mm at {t_ref[j]:.3f} s)")
-    assert err <= 0.15
-    assert abs(g[k, 0] - t_ref[j]) <= 0.03
+    assert err <= 0.15  # the issue's requirement; measured 14 % (2 ranks)
+    assert abs(g[k, 0] - t_ref[j]) <= 0.03  # measured 0.020 s (0.430 against 0.410 s)
