@@ -113,6 +113,7 @@ class Case:
     clamp_negative_pressure: bool
     max_speed_m_s: float
     push_out: bool
+    wall_no_penetration: bool
     artificial_viscosity: float
     fast_speed_m_s: float
     # geometry
@@ -259,6 +260,9 @@ SCHEMA = {
         "max_speed_m_s": (float, 0.0, _nonneg, "a speed limit for spray in m/s (a safety valve), or 0 for none"),
         "artificial_viscosity": (float, 0.0, lambda v: 0 <= v <= 1,
                                  "alpha >= 0 of the artificial viscosity on approaching pairs, e.g. 0.05, or 0"),
+        "wall_no_penetration": (bool, False, None,
+                                "true (fluid closer than dx to a wall or slide particle loses its approaching normal "
+                                "velocity) or false"),
         "push_out": (bool, False, None,
                      "true (safety valve: put fluid found behind a wall or inside a slide back) or false"),
         "fast_speed_m_s": (float, 0.0, _nonneg,
@@ -640,7 +644,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
         clamp_negative_pressure=s["clamp_negative_pressure"], max_speed_m_s=s["max_speed_m_s"],
-        push_out=s["push_out"], artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
+        push_out=s["push_out"], wall_no_penetration=s["wall_no_penetration"], artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],

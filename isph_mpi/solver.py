@@ -11,6 +11,7 @@ One step (docs/method.md §3), as :meth:`Simulation.step` reads:
 6. PPE rows (owned, global column ids) -> one PETSc KSP solve for p^{n+1}
 7. halo refresh of p; corrector u^{n+1} = u* - dt grad p / rho*,  r^{n+1} = r^n + dt (u^{n+1} + u^n)/2
 8. Fickian shifting of r^{n+1} with a Taylor correction of u^{n+1}
+   (optional, off by default: the kinematic wall condition, ``solver.wall_no_penetration``)
 9. detectors (fluid behind walls or inside slides, fast fluid) and the optional safety valves
 10. commit the new state; the next dt from CFL, viscous and force limits (:meth:`next_dt`)
 """
@@ -30,6 +31,7 @@ from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate, own
 from .physics.density import density_geometry, density_split, near_free_surface, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_neighbour_lists
+from .physics.no_penetration import remove_wall_approach
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from .physics.shifting import shifting_displacement
@@ -169,6 +171,7 @@ class Simulation:
         self.fast_steps = 0  # fluid particle-steps faster than self.fast_speed
         self.fast_speed = case.fast_speed  # m/s, once: it depends on the case's water boxes only
         self.clamped = 0  # fluid particle-steps whose negative pressure was clamped to 0
+        self.no_penetration = 0  # fluid particle-steps changed by the kinematic wall condition
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -238,6 +241,7 @@ class Simulation:
             "wall_crossings": self.comm.allreduce(self.wall_crossings),
             "fast_steps": self.comm.allreduce(self.fast_steps),
             "clamped": self.comm.allreduce(self.clamped),
+            "no_penetration": self.comm.allreduce(self.no_penetration),
             "nu_t_max": self.comm.allreduce(self.nu_t_max, op=MPI.MAX),  # the next dt's viscous limit
             "cuts": [float(c) for c in self.cuts],
             "ppe_iterations": [int(i) for i in self.ppe_iterations],
@@ -265,6 +269,7 @@ class Simulation:
             self.wall_crossings = g.get("wall_crossings", 0) if self.rank == 0 else 0
             self.fast_steps = g.get("fast_steps", 0) if self.rank == 0 else 0
             self.clamped = g.get("clamped", 0) if self.rank == 0 else 0
+            self.no_penetration = g.get("no_penetration", 0) if self.rank == 0 else 0
             self.nu_t_max = g.get("nu_t_max", 0.0)
             self.ppe_iterations = list(g["ppe_iterations"])
             self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
@@ -328,6 +333,7 @@ class Simulation:
         self._solve_pressure(s, reordered)
         self._correct(s)
         self._shift(s)
+        self._keep_out_of_walls(s)
         self._detect_and_guard(s)
         self._commit(s)
         self._check_health()
@@ -533,6 +539,17 @@ class Simulation:
                                        self.kernel)
             s.x_new += dr
             s.v_new += np.einsum("iab,ib->ia", grad_u, dr)
+
+    def _keep_out_of_walls(self, s):
+        """8b. The kinematic wall condition (``solver.wall_no_penetration``, see
+        :mod:`isph_mpi.physics.no_penetration`): fluid closer than dx to a boundary particle
+        loses its approaching normal velocity and displacement; counted."""
+        if not self.case.wall_no_penetration:
+            return
+        with self.timers("corrector"):
+            self.no_penetration += remove_wall_approach(self.owned.x, s.x_new, s.v_new, s.xs_all, s.vs_all,
+                                                        s.kind_all, s.nw_all, s.ptr, s.idx, self.owned.n_local,
+                                                        self.dx, s.dt)
 
     def _detect_and_guard(self, s):
         """9. Detectors, always on: fluid behind a wall line or inside a slide (``wall_crossings``)
