@@ -20,8 +20,10 @@ nodes over the lumped surface mass. RK4 in time.
 Slide forcing: the bottom is b(x, t) = b0(x) + d(x - X(t)), with d the slide's vertical thickness
 above the incline at rest and X = s(t) t_x its horizontal displacement (the slide translates
 along a straight incline, which is checked). The bottom flux of node i is
-F_i = int N_i (-b_t) dx = -X'(t) int N_i' d dx, from exact cell integrals of d, so the steps at
-the slide's thin ends are taken exactly and the water volume is conserved to round-off.
+F_i = int N_i (-b_t) dx = X'(t) ([N_i d] at the end walls - int N_i' d dx), from exact cell
+integrals of d, so the steps at the slide's thin ends are taken exactly and the water volume
+follows the volume the slide displaces in the domain (constant unless the slide reaches an end
+wall, where the end term lets it in or out) to round-off.
 ``bottom = "moving"`` (default) builds the mesh on the instantaneous bottom at every stage while
 the slide moves (the flux is then the slide's true normal velocity on its surface);
 ``"fixed"`` applies it on the bare incline (the fully linear problem).
@@ -32,7 +34,7 @@ record by up to 0.06 mm between 0.9 and 0.4 mm depth (it does not before 0.6 s).
 
 Verified (tests/test_potential_flow.py): the standing-wave period against
 2 pi/sqrt(g k tanh(k h)); a slide moving over a flat bed against the exact modal solution; water
-volume. Zhou & Teng Case A (README, known limitations): halving dx, the layer thickness and dt
+volume, also for a slide moving in through an end wall. Zhou & Teng Case A (README, known limitations): halving dx, the layer thickness and dt
 changes the gauges by less than 0.05 mm.
 """
 from __future__ import annotations
@@ -164,7 +166,8 @@ class LinearPotentialFlow:
         return self.b0 + profile.thickness(self.x - kin(t)[0] * t_x)
 
     def bottom_flux(self, t):
-        """F_i = -X'(t) int N_i' d(x - X) dx per bottom node (zero without a moving slide)."""
+        """F_i = int N_i (-b_t) dx = X'(t) ([N_i d(x - X)] at the end walls - int N_i' d(x - X) dx)
+        per bottom node (zero without a moving slide)."""
         f = np.zeros(self.nx)
         if self.slide is None:
             return f
@@ -175,6 +178,10 @@ class LinearPotentialFlow:
         w = np.diff(profile.cumulative(self.x - s * t_x)) / np.diff(self.x)
         f[1:] += w
         f[:-1] -= w
+        # the end terms of the integration by parts: the slide reaching an end wall moves
+        # water into (or out of) the domain there
+        f[0] += profile.thickness(self.x[0] - s * t_x)
+        f[-1] -= profile.thickness(self.x[-1] - s * t_x)
         return -v * t_x * f
 
     def surface_flux(self, phi_s, t):

@@ -111,3 +111,32 @@ def test_incline_through_the_still_water_line():
     assert 0.0 < model.x[0] < 0.01 and np.all(np.isfinite(model.b0)) and np.all(model.b0 < 0)
     t, eta = model.run(0.05, 1e-3, [g.x_m for g in case.gauges], sample_s=0.01)
     assert np.all(np.isfinite(eta)) and len(t) >= 5
+
+
+def test_volume_of_a_slide_moving_in_through_an_end_wall():
+    """A 2 cm cosine hump, 0.4 m long, half of it beyond the left wall of a 1 m tank 0.2 m deep,
+    moves 0.2 m in over 2 s (X = 0.1 (1 - cos(pi t / 2 s))): the water it displaces in the tank,
+    (a/2) (X + (l/2 pi) sin(2 pi X/l)) per unit width, 2 cm^2 at the end, must show as the
+    integral of eta at every sample, with the mesh moving and with the flux on the fixed bed
+    (the water comes in through the bottom flux's end term at the wall; without it the
+    integral stays 0). Measured: within 1.7e-6 of the final 2 cm^2 in both modes, bound 4e-6."""
+    depth, length, a, ell, t_move = 0.2, 1.0, 0.02, 0.4, 2.0
+    walls = (Wall("bed", ((-1.0, -depth), (3.0, -depth))),)
+    profile = SlideProfile(_cosine_slide(depth, 0.0, length=ell, height=a, n=801), walls)
+
+    def kin(t):
+        tau = min(t, t_move)
+        return (0.1 * (1 - np.cos(np.pi * tau / t_move)),
+                0.1 * np.pi / t_move * np.sin(np.pi * tau / t_move) if t < t_move else 0.0)
+
+    x = np.linspace(0.0, length, 51)
+    model = LinearPotentialFlow(x, bottom_height(walls, x), n_layers=4, slide=(profile, kin, 1.0))
+    X = np.array([kin(t)[0] for t in np.arange(0.0, t_move + 1e-9, 0.05)])
+    displaced = 0.5 * a * (X + ell / (2 * np.pi) * np.sin(2 * np.pi * X / ell))
+    for moving in (True, False):
+        t, eta = model.run(t_move, 5e-3, x, moving=moving, sample_s=0.05)
+        volume = eta @ model.surface_mass
+        err = np.max(np.abs(volume - displaced)) / displaced[-1]
+        print(f"moving={moving}: displaced {displaced[-1]:.3e} m2, volume error {err:.2e} of it")
+        assert len(t) == len(X) and displaced[-1] == pytest.approx(0.5 * a * ell / 2, rel=1e-12)
+        assert err < 4e-6
