@@ -1,5 +1,7 @@
 """The linear potential-flow reference (isph_mpi.potential_flow) against exact linear theory:
-the standing-wave period, and a slide moving over a flat bed against the modal solution.
+the standing-wave period, and a slide moving over a flat bed against the modal solution; the
+moving-bottom mode against the modal solution carried to second order in the slide's
+thickness over the depth, at two amplitudes and two grids; the water volume.
 
 It is the independent check that the Zhou & Teng comparison leans on (test_zhou_teng.py), so it
 is checked first on problems with exact answers."""
@@ -111,6 +113,132 @@ def test_incline_through_the_still_water_line():
     assert 0.0 < model.x[0] < 0.01 and np.all(np.isfinite(model.b0)) and np.all(model.b0 < 0)
     t, eta = model.run(0.05, 1e-3, [g.x_m for g in case.gauges], sample_s=0.01)
     assert np.all(np.isfinite(eta)) and len(t) >= 5
+
+
+# ---------------------------------------------------------------------------------------------
+# the moving-bottom mode: the mesh on the instantaneous bottom, the flux on the slide's surface
+def _second_order_modal(profile, kin, depth, length, gauges, t_end, dt, n_modes=200, n_x=2001):
+    """The flat-tank modal solution of :func:`_modal` with the bottom condition carried from
+    the slide's surface y = -depth + d(x - X) to the bed y = -depth to first order in d: the
+    kinematic condition phi_y - d_x phi_x = b_t on the surface, Taylor-expanded (phi_yy = -phi_xx),
+    is phi_y = b_t + (d phi_x)_x on the bed, phi_x taken from the modal state. This is the
+    moving-bottom problem to second order in d/depth (the linear solution is the first).
+
+    Per cosine mode k, with q_k the bed flux's coefficients: eta' = k tanh(kh) P + q_k/cosh(kh),
+    P' = -g eta (P the surface potential; e = eta - b_k/cosh(kh) as in :func:`_modal`, then
+    e' = k tanh(kh) P + (q_k - b_k')/cosh(kh)); on the bed phi_k = P/cosh(kh) - tanh(kh) q_k/k.
+    The cosine coefficient of (d phi_x)_x is (2/L) k int d phi_x sin(kx) dx."""
+    xf = np.linspace(0.0, length, n_x)
+    k = np.arange(n_modes) * np.pi / length
+    ch = np.cosh(np.minimum(k * depth, 700.0))
+    kt = k * np.tanh(k * depth)
+    th_k = np.tanh(k * depth) / np.where(k == 0, 1.0, k)  # k = 0 only multiplies 0
+    cos_b, sin_b = np.cos(np.outer(k, xf)), np.sin(np.outer(k, xf))
+    weights = np.full(len(xf), xf[1] - xf[0])
+    weights[[0, -1]] *= 0.5
+    norm = np.where(k == 0, 1.0 / length, 2.0 / length)
+
+    def b_modes(t):
+        return norm * (cos_b @ (weights * profile.thickness(xf - kin(t)[0])))
+
+    def second_order_flux(phi, t):
+        s, v = kin(t)
+        d = profile.thickness(xf - s)
+        db = -v * k * norm * (sin_b @ (weights * d))  # b_k' of b = -depth + d(x - X(t))
+        phi_x_bed = -(k * (phi / ch - th_k * db)) @ sin_b
+        return norm * k * (sin_b @ (weights * d * phi_x_bed))
+
+    def rates(e, phi, t):
+        return kt * phi + second_order_flux(phi, t) / ch, -G * (e + b_modes(t) / ch)
+
+    e, phi = -b_modes(0.0) / ch, np.zeros(n_modes)
+    at_gauges = np.cos(np.outer(k, gauges))
+    out = []
+    for n in range(int(round(t_end / dt))):
+        e, phi = rk4_step(rates, e, phi, n * dt, dt)
+        out.append(at_gauges.T @ (e + b_modes((n + 1) * dt) / ch))
+    return np.array(out)
+
+
+HUMP = dict(depth=0.2, length=2.0, x_mid=0.5, accel=2.0, t_go=0.5, gauges=[0.5, 1.0, 1.5], dt=2e-3, t_end=0.8)
+
+
+def _hump_kin(t):
+    tau = min(t, HUMP["t_go"])
+    return (0.5 * HUMP["accel"] * tau * tau, HUMP["accel"] * tau if t < HUMP["t_go"] else 0.0)
+
+
+@pytest.fixture(scope="module")
+def moving_hump():
+    """The hump of test_slide_over_flat_bed_matches_modal_solution at heights 2 cm and 1 cm
+    (d/depth = 0.1 and 0.05): per height the linear and second-order modal solutions, and the FE
+    solutions, moving and fixed bottom, on 201 columns x 8 layers (and moving on 101 x 4)."""
+    p = HUMP
+    walls = (Wall("bed", ((-1.0, -p["depth"]), (3.0, -p["depth"]))),)
+    out, linear = {}, None
+    for height in (0.02, 0.01):
+        profile = SlideProfile(_cosine_slide(p["depth"], p["x_mid"], height=height), walls)
+        args = (profile, _hump_kin, p["depth"], p["length"], np.array(p["gauges"]), p["t_end"], p["dt"])
+        linear = _modal(*args) if linear is None else 0.5 * linear  # linear in the height
+        res = {"linear": linear, "second": _second_order_modal(*args)}
+        for nx, layers in ((201, 8), (101, 4)) if height == 0.02 else ((201, 8),):
+            x = np.linspace(0.0, p["length"], nx)
+            model = LinearPotentialFlow(x, bottom_height(walls, x), n_layers=layers, slide=(profile, _hump_kin, 1.0))
+            for moving in (True, False) if nx == 201 else (True,):
+                res[(nx, moving)] = model.run(p["t_end"], p["dt"], p["gauges"], moving=moving, sample_s=p["dt"])[1][1:]
+                res[(nx, moving, "volume")] = model.surface_mass @ model.eta
+        res["peak"] = np.max(np.abs(res["linear"]))
+        out[height] = res
+    return out
+
+
+def _err(a, b, peak):
+    return float(np.max(np.abs(a - b)) / peak)
+
+
+def test_moving_bottom_matches_second_order_theory(moving_hump):
+    """The moving-bottom FE solution against theory carried to second order in d/depth (the
+    bottom condition on the slide's surface, not on the bed): a 2 cm hump in 20 cm of water
+    differs from the linear solution by 11 % of the peak, the second-order solution accounts for
+    it to 1.3 % (the fixed-bottom FE error against the linear one is 1.0 % on this grid), and the
+    moving-minus-fixed FE difference is the second-order correction to 0.75 % of the peak."""
+    r = moving_hump[0.02]
+    mov, fix, peak = r[(201, True)], r[(201, False)], r["peak"]
+    print(f"moving vs linear {_err(mov, r['linear'], peak):.4f}, vs second order {_err(mov, r['second'], peak):.4f}; "
+          f"(moving - fixed) vs (second - linear) {_err(mov - fix, r['second'] - r['linear'], peak):.4f}")
+    assert _err(mov, r["linear"], peak) > 0.08  # the moving bottom matters at d/depth = 0.1
+    assert _err(mov, r["second"], peak) < 0.025
+    assert _err(mov - fix, r["second"] - r["linear"], peak) < 0.015
+    assert abs(r[(201, True, "volume")]) < 1e-9 * peak * HUMP["length"]
+
+
+def test_moving_bottom_tends_to_the_linear_solution(moving_hump):
+    """Halving the hump (2 cm -> 1 cm): the moving-bottom solution's departure from the linear
+    one (moving minus fixed FE solution on one grid), relative to the peak, halves (it is first
+    order in d/depth: 11.4 % -> 5.5 %, ratio 2.06), and what is left after the second-order
+    correction falls fourfold (third order: 0.74 % -> 0.18 %, ratio 4.1)."""
+    big, small = moving_hump[0.02], moving_hump[0.01]
+
+    def first(r):
+        return _err(r[(201, True)] - r[(201, False)], 0.0, r["peak"])
+
+    def rest(r):
+        return _err(r[(201, True)] - r[(201, False)], r["second"] - r["linear"], r["peak"])
+
+    print(f"departure {first(big):.4f} -> {first(small):.4f}; after second order {rest(big):.4f} -> {rest(small):.4f}")
+    assert 1.8 < first(big) / first(small) < 2.3
+    assert rest(big) / rest(small) > 3.0
+    assert rest(small) < 0.004
+
+
+def test_moving_bottom_grid_convergence(moving_hump):
+    """The moving-bottom FE solution against the second-order modal one at two grids: 101 columns
+    x 4 layers 4.1 % of the peak, 201 x 8 1.3 %: the error falls threefold (3.2)."""
+    r = moving_hump[0.02]
+    coarse, fine = _err(r[(101, True)], r["second"], r["peak"]), _err(r[(201, True)], r["second"], r["peak"])
+    print(f"coarse {coarse:.4f}, fine {fine:.4f}, ratio {coarse / fine:.2f}")
+    assert coarse < 0.08 and fine < 0.025
+    assert coarse / fine > 2.5
 
 
 def test_volume_of_a_slide_moving_in_through_an_end_wall():
