@@ -17,6 +17,14 @@ from common import pyplot
 from isph_mpi.analysis import leading_waves, on_times, read_series, rms
 
 
+def _spacing_option(command):
+    """The ``--spacing`` of a recorded command line (``sys.argv``) as the run's argparse read it:
+    ``--spacing X``, ``--spacing=X`` or an abbreviation; None if it has none."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--spacing", type=float)
+    return p.parse_known_args(command[1:])[0].spacing
+
+
 def _summary(run, g):
     """summary.json, or for a run stopped without one (killed) what its case file and last
     checkpoint say."""
@@ -29,8 +37,9 @@ def _summary(run, g):
     case = tomllib.loads((run / "case.toml").read_text())
     info = read_marker(find_checkpoint(run))["simulation"]
     prov = json.loads((run / "provenance.json").read_text())
-    dx = float(prov["command"][prov["command"].index("--spacing") + 1]) if "--spacing" in prov["command"] \
-        else case["particles"]["spacing_m"]
+    dx = _spacing_option(prov["command"])
+    if dx is None:
+        dx = case["particles"]["spacing_m"]
     return {"spacing_m": dx, "n_particles": info["n_fluid"] + info["n_boundary"], "wall_seconds": float("nan"),
             "t_end": float(g[-1, 0])}
 
