@@ -1,5 +1,6 @@
-"""The scoring in postprocess/: convergence.py (pairwise RMS differences, crests, the summary of
-a killed run), on fake run folders whose answers are known exactly (no runs)."""
+"""The scoring in postprocess/: bp11_compare.py (RMS, R^2, leading waves, best shift, the record
+offset) and convergence.py (pairwise RMS differences, crests, the summary of a killed run), on
+fake data and fake run folders whose answers are known exactly or in closed form (no runs)."""
 import json
 import math
 import sys
@@ -10,8 +11,18 @@ import pytest
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "postprocess"))
+import bp11_compare  # noqa: E402
 import convergence  # noqa: E402
 
+from test_analysis import _overlap  # noqa: E402  (closed-form integrals of Gaussian products)
+
+# record pulses (mm, file time s, sigma s): g1 a trough then a crest, g2 the same later
+G1 = ((-4.0, 0.5, 0.1), (3.0, 1.0, 0.15))
+G2 = ((-3.0, 0.9, 0.1), (2.0, 1.3, 0.15))
+
+
+def _wave(pulses, t):
+    return sum(a * np.exp(-((t - t0) / s) ** 2) for a, t0, s in pulses)
 
 
 def _write_gauges(path, names, t, columns):
@@ -22,6 +33,104 @@ def _write_gauges(path, names, t, columns):
     path.write_text("\n".join(lines) + "\n")
 
 
+@pytest.fixture
+def bp11_folders(tmp_path):
+    """A record W*.dat (file times -2.5 .. 3 s every 0.05 s, mm, as the NTHMP file) and a model
+    folder sampled every 2 ms in m: g1 the record at the published alignment (file time +
+    0.064 s), g2 0.8 times the record at that alignment."""
+    data = tmp_path / "data"
+    data.mkdir()
+    tf = np.round(np.arange(-2.5, 3.0001, 0.05), 4)
+    np.savetxt(data / "W_fake.dat", np.column_stack([tf, _wave(G1, tf), _wave(G2, tf)]), fmt="%10.4f %12.8f %12.8f")
+    tm = np.round(np.arange(0.0, 2.2001, 0.002), 6)
+    off = bp11_compare.RECORD_OFFSET_S
+    _write_gauges(tmp_path / "model" / "gauges.csv", ("g1", "g2"), tm,
+                  [1e-3 * _wave(G1, tm - off), 0.8e-3 * _wave(G2, tm - off)])
+    return data, tmp_path / "model", tf
+
+
+def _sums(pulses, tau, dt, n):
+    """Closed-form sums over samples every dt of a pulse train p: sum (p(t - tau) - p(t))^2,
+    sum p^2 and sum (p - mean)^2 (the sums are the integrals / dt: smooth pulses)."""
+    def overlap(tau):
+        return sum(a * b * math.sqrt(math.pi) * s * r / math.sqrt(s * s + r * r)
+                   * math.exp(-(ti - tj - tau) ** 2 / (s * s + r * r))
+                   for a, ti, s in pulses for b, tj, r in pulses)
+
+    total = sum(a * s * math.sqrt(math.pi) for a, _, s in pulses) / dt
+    return (2 * overlap(0.0) - 2 * overlap(tau)) / dt, overlap(0.0) / dt, overlap(0.0) / dt - total * total / n
+
+
+def test_overlap_helpers_agree():
+    """The two closed forms (this file's and test_analysis's) are the same integrals."""
+    from test_analysis import PULSES
+
+    assert _sums(PULSES, 0.06, 1.0, 1)[0] == pytest.approx(2 * _overlap(0.0) - 2 * _overlap(0.06), rel=1e-14)
+
+
+def test_bp11_scores_in_the_published_and_file_alignments(bp11_folders):
+    """Published alignment (record at file time + 0.064 s): g1 scores RMS 0, R^2 1, both
+    leading waves on time at the measured amplitude, best shift 0; g2 (0.8 x the record):
+    RMS 0.2 RMS(record), R^2 = 1 - 0.04 sum d^2/SS_tot in closed form, trough +20 %
+    (shallower), crest -20 %. File alignment (offset 0): the same model is 0.064 s late, the
+    leading waves 0.064 s late, RMS and R^2 of a 0.064 s delay in closed form, best shift
+    0.065 s (the 5 ms step nearest 0.064 s). Closed forms matched to 1e-9 (the record written
+    with 8 decimals, as the NTHMP file has 4), bound 1e-7."""
+    data, model, tf = bp11_folders
+    res = bp11_compare.compare(model, data, t_end=2.0)
+    assert res["record_offset_s"] == 0.064 and res["t_range_s"] == [0.0, 2.0]
+    assert set(res["alignments"]) == {"file", "published"}
+    assert res["gauges"] == res["alignments"]["published"]["gauges"]
+    pub, raw = res["alignments"]["published"]["gauges"], res["alignments"]["file"]["gauges"]
+    dt = 0.05
+    n_pub = int(np.sum((tf + 0.064 >= 0.0) & (tf + 0.064 <= 2.0)))
+    n_raw = int(np.sum((tf >= 0.0) & (tf <= 2.0)))
+    assert (n_pub, n_raw) == (40, 41)
+
+    g1 = pub["g1"]
+    assert g1["units"] == "mm" and g1["rms"] < 1e-8 and g1["r2"] == pytest.approx(1.0, abs=1e-12)  # 8 decimals in W
+    assert g1["best_shift_s"] == pytest.approx(0.0, abs=1e-9)
+    for name, (a, t0, _) in (("leading_trough", G1[0]), ("leading_crest", G1[1])):
+        assert g1[name]["measured"] == pytest.approx((t0 + 0.064, float(_wave(G1, t0))), abs=1e-8)
+        assert g1[name]["measured"][1] == pytest.approx(a, rel=2e-5)  # the other pulse's tail: 1.1e-5
+        assert g1[name]["time_error_s"] == pytest.approx(0.0, abs=1e-9)
+        assert g1[name]["amplitude_error"] == pytest.approx(0.0, abs=1e-9)
+
+    g2 = pub["g2"]
+    _, sum_d2, ss_tot = _sums(G2, 0.0, dt, n_pub)
+    assert g2["rms"] == pytest.approx(0.2 * math.sqrt(sum_d2 / n_pub), rel=1e-7)
+    assert g2["r2"] == pytest.approx(1.0 - 0.04 * sum_d2 / ss_tot, rel=1e-7)
+    assert g2["max_abs_measured"] == pytest.approx(-float(_wave(G2, 0.9)), abs=1e-8)  # 2.998: the crest's tail
+    assert g2["leading_trough"]["amplitude_error"] == pytest.approx(0.2, rel=1e-7)
+    assert g2["leading_crest"]["amplitude_error"] == pytest.approx(-0.2, rel=1e-7)
+
+    g1 = raw["g1"]
+    ss_res, _, ss_tot = _sums(G1, 0.064, dt, n_raw)
+    print(f"file alignment g1: RMS {g1['rms']:.6f} mm (closed form {math.sqrt(ss_res / n_raw):.6f}), "
+          f"R^2 {g1['r2']:.6f} ({1 - ss_res / ss_tot:.6f}), best shift {g1['best_shift_s']:.3f} s")
+    assert g1["rms"] == pytest.approx(math.sqrt(ss_res / n_raw), rel=1e-7)
+    assert g1["r2"] == pytest.approx(1.0 - ss_res / ss_tot, rel=1e-7)
+    assert g1["best_shift_s"] == pytest.approx(0.065, abs=1e-9)
+    for name in ("leading_trough", "leading_crest"):
+        assert g1[name]["time_error_s"] == pytest.approx(0.064, abs=1e-9)
+        assert g1[name]["amplitude_error"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bp11_given_record_offset(bp11_folders):
+    """An offset that is neither 0 nor the published one is scored as ``given`` and chosen:
+    with the record at file time + 0.1 s the model (at + 0.064 s) is 0.036 s early."""
+    data, model, _ = bp11_folders
+    res = bp11_compare.compare(model, data, t_end=2.0, record_offset=0.1)
+    assert set(res["alignments"]) == {"file", "published", "given"}
+    assert res["alignments"]["given"]["record_offset_s"] == 0.1
+    assert res["gauges"] == res["alignments"]["given"]["gauges"]
+    for g in res["gauges"].values():
+        assert g["best_shift_s"] == pytest.approx(-0.035, abs=1e-9)  # the 5 ms step nearest -0.036 s
+        for name in ("leading_trough", "leading_crest"):
+            assert g[name]["time_error_s"] == pytest.approx(-0.036, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
 def _crest(t, a, t0, s):
     return a * np.exp(-((t - t0) / s) ** 2)
 
