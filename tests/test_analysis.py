@@ -138,10 +138,12 @@ def _overlap(tau):
 def test_compare_gauge_scaled_model():
     """The model 1.25 times the record: RMS 0.25 RMS(record), R^2 = 1 - 0.0625 sum d^2 / SS_tot,
     both leading waves 25 % too large (the trough -25 %: deeper) on time; the record sampled
-    every 0.05 s, the model every 0.01 s on the same instants (no interpolation error)."""
+    every 0.05 s, the model every 0.01 s on the same instants (no interpolation error). A 2 mm
+    crest of the model at -0.06 s, before the window, is no leading wave."""
     td = np.arange(-0.5, 2.5001, 0.05)
     tm = np.arange(-0.1, 2.1001, 0.01)  # beyond the window: a model ending on t_end can miss the last sample
-    c = compare_gauge(td, _pulses(td), tm, 1.25 * _pulses(tm), (0.0, 2.0))
+    early = 2.0 * np.exp(-((tm + 0.06) / 0.01) ** 2)  # 5e-16 mm at t = 0
+    c = compare_gauge(td, _pulses(td), tm, 1.25 * _pulses(tm) + early, (0.0, 2.0))
     d = _pulses(td[(td > -1e-9) & (td < 2.0 + 1e-9)])
     assert len(d) == 41
     assert c["rms"] == pytest.approx(0.25 * math.sqrt(np.mean(d * d)), rel=1e-12)
