@@ -268,3 +268,26 @@ def test_volume_of_a_slide_moving_in_through_an_end_wall():
         print(f"moving={moving}: displaced {displaced[-1]:.3e} m2, volume error {err:.2e} of it")
         assert len(t) == len(X) and displaced[-1] == pytest.approx(0.5 * a * ell / 2, rel=1e-12)
         assert err < 4e-6
+
+
+def test_moving_bottom_uses_the_incline_direction():
+    """The slide's displacement is along the incline, s, its horizontal part X = s t_x (from_case
+    passes t_x = cos 10 deg for Zhou & Teng): the hump moved by s = X / 0.8 with t_x = 0.8 is the
+    hump moved by X with t_x = 1, in the mesh and in the flux, to round-off (measured 1e-15 of
+    the peak, bound 1e-10), moving bottom and fixed."""
+    p = HUMP
+    walls = (Wall("bed", ((-1.0, -p["depth"]), (3.0, -p["depth"]))),)
+    profile = SlideProfile(_cosine_slide(p["depth"], p["x_mid"]), walls)
+    x = np.linspace(0.0, p["length"], 101)
+
+    def along(t):
+        X, V = _hump_kin(t)
+        return X / 0.8, V / 0.8
+
+    for moving in (True, False):
+        series = [LinearPotentialFlow(x, bottom_height(walls, x), n_layers=4, slide=(profile, kin, t_x))
+                  .run(0.4, p["dt"], p["gauges"], moving=moving, sample_s=0.02)[1] for kin, t_x in
+                  ((_hump_kin, 1.0), (along, 0.8))]
+        peak = np.max(np.abs(series[0]))
+        print(f"moving={moving}: peak {peak:.2e}, difference {np.max(np.abs(series[1] - series[0])) / peak:.1e}")
+        assert peak > 1e-3 and np.max(np.abs(series[1] - series[0])) < 1e-10 * peak
