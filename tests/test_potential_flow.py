@@ -291,3 +291,34 @@ def test_moving_bottom_uses_the_incline_direction():
         peak = np.max(np.abs(series[0]))
         print(f"moving={moving}: peak {peak:.2e}, difference {np.max(np.abs(series[1] - series[0])) / peak:.1e}")
         assert peak > 1e-3 and np.max(np.abs(series[1] - series[0])) < 1e-10 * peak
+
+
+def test_from_case_zhou_teng_slide():
+    """from_case on Zhou & Teng Case A: the incline direction t_x = cos 10 deg; the slide's
+    vertical thickness over the incline integrates to the truncated cosine's area (b_m/2)
+    (L_m + (L_0/pi) sin(pi L_m/L_0)) = 43.23 cm^2 (its 41-point polygon: 1.6e-4 off, bound
+    3e-4); its final displacement is where the table ends plus the stop; a slide whose path
+    leaves the straight incline is refused."""
+    from conftest import ROOT
+    from isph_mpi.case import CaseError, load_case, parse_case
+    from isph_mpi.potential_flow import from_case
+
+    path = ROOT / "runs" / "zhou_teng_2010_case_a.toml"
+    case = load_case(path)
+    model = from_case(case, dx_m=0.01, n_layers=4)
+    profile, kin, t_x = model.slide
+    assert t_x == pytest.approx(np.cos(np.radians(10.0)), rel=1e-12)
+    bm, lm, l0 = 0.019, 0.394, 0.457
+    area = 0.5 * bm * (lm + l0 / np.pi * np.sin(np.pi * lm / l0))
+    print(f"slide area {profile.area:.6e} m2, truncated cosine {area:.6e} m2 ({profile.area / area - 1:+.1e})")
+    assert profile.area == pytest.approx(area, rel=3e-4)
+    # the table ends at 449.33 mm, 1.12 m/s, then 17 m/s2 to rest: 449.33 mm + v^2 / (2 a)
+    s_end, v_end = kin(1e9)
+    assert v_end == 0.0 and 0.449 + 0.5 * 1.0 ** 2 / 17.0 < s_end < 0.4494 + 0.5 * 1.2 ** 2 / 17.0
+    # a kink in the incline under the slide's path (at x = 1.0 m) is refused
+    text = path.read_text()
+    old = "points_m = [[-0.4, 0.07053], [1.98495, -0.35]"
+    assert old in text
+    kinked = parse_case(text.replace(old, "points_m = [[-0.4, 0.07053], [1.0, -0.17633], [1.98495, -0.30]"), path)
+    with pytest.raises(CaseError, match="straight incline"):
+        from_case(kinked, dx_m=0.01, n_layers=4)
