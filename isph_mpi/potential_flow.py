@@ -33,8 +33,11 @@ the still depth falls to ``min_depth_m``; after about 1.3 s that choice moves th
 record by up to 0.06 mm between 0.9 and 0.4 mm depth (it does not before 0.6 s).
 
 Verified (tests/test_potential_flow.py): the standing-wave period against
-2 pi/sqrt(g k tanh(k h)); a slide moving over a flat bed against the exact modal solution; water
-volume, also for a slide moving in through an end wall. Zhou & Teng Case A (README, known limitations): halving dx, the layer thickness and dt
+2 pi/sqrt(g k tanh(k h)); a slide moving over a flat bed against the exact modal solution; the
+moving bottom against the modal solution carried to second order in the slide's thickness over
+the depth (1.3 % of the peak at thickness/depth = 0.1, where the linear one is 11 % off; the
+error falls threefold from 101 x 4 to 201 x 8 nodes); water volume, also for a slide moving in
+through an end wall. Zhou & Teng Case A (README, known limitations): halving dx, the layer thickness and dt
 changes the gauges by less than 0.05 mm.
 """
 from __future__ import annotations
