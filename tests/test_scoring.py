@@ -74,7 +74,7 @@ def test_bp11_scores_in_the_published_and_file_alignments(bp11_folders):
     RMS 0.2 RMS(record), R^2 = 1 - 0.04 sum d^2/SS_tot in closed form, trough +20 %
     (shallower), crest -20 %. File alignment (offset 0): the same model is 0.064 s late, the
     leading waves 0.064 s late, RMS and R^2 of a 0.064 s delay in closed form, best shift
-    0.065 s (the 5 ms step nearest 0.064 s). Closed forms matched to 1e-9 (the record written
+    0.065 s (the 5 ms step nearest 0.064 s). Closed forms matched to 9e-9 (the record written
     with 8 decimals, as the NTHMP file has 4), bound 1e-7."""
     data, model, tf = bp11_folders
     res = bp11_compare.compare(model, data, t_end=2.0)
