@@ -11,8 +11,9 @@ target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` 
 Each case runs as ``mpirun -n RANKS python -m isph_mpi CASE --spacing DX --end-time T`` in its
 own output folder under ``--out`` (default ``output/validation``). A run that goes unstable is a
 result, not an error: its row says where it stopped, and its partial series are still scored.
-The targets are the ones the project holds itself to (the issues' "must show"); a figure with no
-target is reported only. No case runs with the speed cap or the push-out (the cases in
+The targets are the ones the project holds itself to (the issues' "must show"), each band beside
+its reference in one table, ``TARGETS``, which the report prints at its end; a figure with no
+band is reported only. No case runs with the speed cap or the push-out (the cases in
 ``runs/`` have neither); the negative-pressure clamp is on where a case keeps the default (all
 but Zhou & Teng), and every table counts the particle-steps it clamped, beside the counters of
 what the other valves would hide (``wall_crossings``, fast particle-steps).
@@ -66,6 +67,67 @@ class Item:
     runs: list = field(default_factory=list)  # (label, summary dict)
 
 
+@dataclass(frozen=True)
+class Target:
+    """A figure's reference and the band it must stay in (``test`` None: reported only)."""
+
+    reference: str
+    band: str = ""
+    test: object = None  # value -> bool
+
+
+def _within(ref, rel):
+    return lambda v: abs(v - ref) <= rel * abs(ref)
+
+
+def _near(ref, d):
+    return lambda v: abs(v - ref) <= d
+
+
+# PySPH 1.0b2 on the same case at dx = 2 cm (its dam_break_2d example: Wendland quintic, h = 1.3 dx,
+# c0 = 10 sqrt(2 g H), alpha = 0.1, the fixed step 0.125 h/c0, as its adaptive step blew up at the
+# impact), run on the development machine: the largest count of fluid particles faster than
+# 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
+PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
+
+#: Every band the validation holds, beside its reference: the one table the items score against
+#: and the report prints (the issues' "must show"; the README's figures come from the report).
+TARGETS = {
+    "run.volume": Target("0", "within +- 0.5 %", lambda v: abs(v) < 0.005),
+    "run.wall_crossings": Target("0", "<= 1e-5", lambda v: v <= 1e-5),
+    "still_tank.pressure_rms_pa": Target("0", "< 1 Pa (1 % of rho g dx/2)", lambda v: v < 1.0),
+    "still_tank.speed_m_s": Target("0", "< 1e-3", lambda v: v < 1e-3),
+    "front_1x2m.front_m": Target("1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
+                                 _within(1.63, 0.02)),
+    "front_1x2m.fast_after_impact": Target(PYSPH_2CM, "<= 20", lambda n: n <= 20),
+    "koshizuka_oka.front_vs_mps": Target("MPS 1996", "<= 10 %", lambda e: e <= 0.10),
+    "koshizuka_oka.front_vs_martin_moyce": Target("peers run 16-18 % ahead of Martin & Moyce"),
+    "buchner.p_02H_plateau": Target("0.687 (Buchner 2002)", "+- 10 %", _within(0.687, 0.10)),
+    "buchner.p_02H_impact_time": Target("2.590 (the measured curve)", "+- 0.1", _near(2.59, 0.1)),
+    "buchner.p_02H_second_peak": Target("0.880 at T = 5.83 (Buchner 2002)"),
+    "lobovsky.p1_first_rise": Target("2.430 (Lobovsky et al. 2014)", "+- 0.05", _near(2.43, 0.05)),
+    "lobovsky.p1_peak": Target("2.840 (Lobovsky et al. 2014)", "+- 25 %", _within(2.84, 0.25)),
+    "lobovsky.p3_peak": Target("1.520 (Lobovsky et al. 2014)"),
+    "heinrich.stop_time_s": Target("about 1 (expected for the free wedge)", "0.9-1.1", lambda t: 0.9 <= t <= 1.1),
+    "heinrich.crest_speed": Target("1 (long wave)", "+- 10 %", _within(1.0, 0.10)),
+    "heinrich.convergence_rms_mm": Target("0", "< 5", lambda r: r < 5.0),
+    "zhou_teng.rms_over_max": Target("the record", "<= 20 %", lambda r: r <= 0.20),
+    "zhou_teng.g2_r2": Target("0.931 (the paper's best model)", ">= 0.93", lambda r: r >= 0.93),
+    "zhou_teng.leading_wave": Target("the record", "+- 20 %, +- 0.1 s",
+                                     lambda mt: abs(mt[0] - mt[2]) <= 0.2 * abs(mt[2]) and abs(mt[1] - mt[3]) <= 0.1),
+}
+
+
+def scored(key, quantity, value, shown, reference=None):
+    """A row scored against ``TARGETS[key]``; a missing or non-finite value misses its band."""
+    t = TARGETS[key]
+    ok = None
+    if t.test is not None:
+        finite = value is not None and all(math.isfinite(x) for x in np.atleast_1d(np.asarray(value, float)))
+        ok = bool(finite and t.test(value))
+    return Row(quantity, shown, t.reference if reference is None else reference, t.band, ok)
+
+
 class Validation:
     def __init__(self, out, ranks, mode, log):
         self.out, self.ranks, self.mode, self.log = out, ranks, mode, log
@@ -100,10 +162,6 @@ class Validation:
 
 
 # --- helpers for rows -------------------------------------------------------------------------
-def _band(value, ref, rel):
-    return abs(value - ref) <= rel * abs(ref)
-
-
 def _num(v, fmt="{:.3g}"):
     return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
@@ -119,9 +177,9 @@ def health_rows(summary, end_s):
     rows = [
         Row("simulated time reached (s)", f"{summary['t_end']:.4g}" + ("" if reached else f" (stopped: {why})"), "",
             f"{end_s:.4g}", reached),
-        Row("fluid volume change", f"{100 * vol:+.2f} %", "0", "within +- 0.5 %", abs(vol) < 0.005),
-        Row("wall crossings per fluid particle-step", f"{cross:.1e} ({summary['wall_crossings']})", "0",
-            "<= 1e-5", cross <= 1e-5),
+        scored("run.volume", "fluid volume change", vol, f"{100 * vol:+.2f} %"),
+        scored("run.wall_crossings", "wall crossings per fluid particle-step", cross,
+               f"{cross:.1e} ({summary['wall_crossings']})"),
         Row(f"fluid particle-steps faster than {summary['fast_speed_m_s']:.2f} m/s",
             f"{summary['fast_particle_steps']}", "", ""),
         Row("negative pressures clamped (particle-steps)", f"{summary['negative_pressure_clamped_particle_steps']}",
@@ -152,19 +210,14 @@ def still_tank(v: Validation):
     err = d["pressure"][fl] - 1000.0 * G * (1.0 - x[fl, 1])
     rms = float(np.sqrt(np.mean(err ** 2)))
     umax = float(np.hypot(*d["velocity"][fl, :2].T).max())
-    it.rows += [Row(f"RMS of p - rho g (H - y) at t = {t:g} s (Pa)", f"{rms:.2f}", "0", "< 1 Pa (1 % of rho g dx/2)",
-                    rms < 1.0),
-                Row("largest speed at the end (m/s)", f"{umax:.1e}", "0", "< 1e-3", umax < 1e-3)]
+    it.rows += [scored("still_tank.pressure_rms_pa", f"RMS of p - rho g (H - y) at t = {t:g} s (Pa)", rms,
+                       f"{rms:.2f}"),
+                scored("still_tank.speed_m_s", "largest speed at the end (m/s)", umax, f"{umax:.1e}")]
     it.rows += health_rows(s, 2.0)
     it.runs.append((f"dx = {dx:g} m", s))
     return it
 
 
-# PySPH 1.0b2 on the same case at dx = 2 cm (its dam_break_2d example: Wendland quintic, h = 1.3 dx,
-# c0 = 10 sqrt(2 g H), alpha = 0.1, the fixed step 0.125 h/c0, as its adaptive step blew up at the
-# impact), run on the development machine: the largest count of fluid particles faster than
-# 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
-PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
 
 
 def front_1x2m(v: Validation):
@@ -184,12 +237,11 @@ def front_1x2m(v: Validation):
             u_max = max(u_max, float(speed.max()))
             if int(np.sum(speed > ritter)) > n_fast or t_fast is None:
                 n_fast, t_fast = int(np.sum(speed > ritter)), t
-    it.rows.append(Row("front at t = 0.25 s (m)", _num(front, "{:.3f}"),
-                       "1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
-                       front is not None and _band(front, 1.63, 0.02)))
-    it.rows.append(Row(f"most fluid particles faster than 2 sqrt(g H) = {ritter:.2f} m/s in a snapshot after the "
-                       "impact (0.65 s)", f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
-                       PYSPH_2CM if dx == 0.02 else "", "<= 20", n_fast <= 20))
+    it.rows.append(scored("front_1x2m.front_m", "front at t = 0.25 s (m)", front, _num(front, "{:.3f}")))
+    it.rows.append(scored("front_1x2m.fast_after_impact", f"most fluid particles faster than 2 sqrt(g H) = "
+                          f"{ritter:.2f} m/s in a snapshot after the impact (0.65 s)", n_fast,
+                          f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
+                          reference=None if dx == 0.02 else ""))
     it.rows += health_rows(s, end)
     it.runs.append((f"dx = {dx:g} m", s))
     return it
@@ -204,10 +256,10 @@ def koshizuka_oka(v: Validation):
     rows = json.loads((folder / "front.json").read_text())
     errs = [abs(r["Z"] - r["mps"]) / r["mps"] for r in rows if r["T"] <= 2.5]
     mm = [(r["Z"] - r["martin_moyce"]) / r["martin_moyce"] for r in rows if r["martin_moyce"] and r["T"] <= 2.5]
-    it.rows += [Row("front x/a, largest error against Koshizuka & Oka's MPS, T <= 2.5", f"{100 * max(errs):.1f} %",
-                    "MPS 1996", "<= 10 %", max(errs) <= 0.10),
-                Row("front x/a against Martin & Moyce, T <= 2.5 (mean)", f"{100 * np.mean(mm):+.1f} %",
-                    "peers run 16-18 % ahead of Martin & Moyce", "")]
+    it.rows += [scored("koshizuka_oka.front_vs_mps", "front x/a, largest error against Koshizuka & Oka's MPS, "
+                       "T <= 2.5", max(errs), f"{100 * max(errs):.1f} %"),
+                scored("koshizuka_oka.front_vs_martin_moyce", "front x/a against Martin & Moyce, T <= 2.5 (mean)",
+                       float(np.mean(mm)), f"{100 * np.mean(mm):+.1f} %")]
     it.rows += health_rows(s, 1.5)
     it.figures.append(folder / "front.png")
     it.runs.append((f"dx = a/{a / dx:.0f}", s))
@@ -221,44 +273,32 @@ def _pressure_item(v, name, title, case, H, quick_div, measures):
     folder, s = v.run(RUNS / case, name, dx, end)
     v.post("dambreak_pressure.py", folder)
     res = json.loads((folder / "pressure.json").read_text())
-    for probe, key, label, check in measures:
+    for probe, key, label in measures:
         e = res["probes"][probe][key]
         model = e["model"][0] if isinstance(e["model"], list) else e["model"]
         at = f" at T = {e['model'][1]:.2f}" if isinstance(e["model"], list) else ""
-        exp = e["experiment_curve"]
-        exp_v = exp[0] if isinstance(exp, list) else exp
-        ref = e["published"] if e["published"] is not None else exp_v
-        target, ok = check(model, ref) if check else ("", None)
-        it.rows.append(Row(f"{probe} {label}", _num(model, "{:.3f}") + at, _num(ref, "{:.3f}"), target, ok))
+        it.rows.append(scored(f"{name}.{probe}_{key}", f"{probe} {label}", model, _num(model, "{:.3f}") + at))
     it.rows += health_rows(s, end)
     it.figures.append(folder / "pressure.png")
     it.runs.append((f"H/dx = {H / dx:.0f}", s))
     return it
 
 
-def _rel(r):
-    return lambda m, ref: (f"+- {100 * r:.0f} %", bool(np.isfinite(m)) and _band(m, ref, r))
-
-
-def _abs(d):
-    return lambda m, ref: (f"+- {d:g}", bool(np.isfinite(m)) and abs(m - ref) <= d)
-
-
 def buchner(v: Validation):
     return _pressure_item(v, "buchner", "Dam-break wall pressure: Buchner (2002), probe at 0.2 H "
                           "(runs/dambreak_buchner.toml), P = p/(rho g H), T = t (g/H)^1/2",
                           "dambreak_buchner.toml", 0.6, 30,
-                          [("p_02H", "plateau", "first-impact plateau, mean over 2.70 <= T <= 2.85", _rel(0.10)),
-                           ("p_02H", "impact_time", "impact time (P first above 0.35), T", _abs(0.1)),
-                           ("p_02H", "second_peak", "second peak, 5 <= T <= 7", None)])
+                          [("p_02H", "plateau", "first-impact plateau, mean over 2.70 <= T <= 2.85"),
+                           ("p_02H", "impact_time", "impact time (P first above 0.35), T"),
+                           ("p_02H", "second_peak", "second peak, 5 <= T <= 7")])
 
 
 def lobovsky(v: Validation):
     return _pressure_item(v, "lobovsky", "Dam-break wall pressure: Lobovsky et al. (2014), sensors p1 (z = 3 mm) "
                           "and p3 (30 mm) (runs/dambreak_lobovsky.toml)", "dambreak_lobovsky.toml", 0.3, 30,
-                          [("p1", "first_rise", "first rise (P first above 0.5), T", _abs(0.05)),
-                           ("p1", "peak", "impact peak, 2.3 <= T <= 3.2", _rel(0.25)),
-                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2", None)])
+                          [("p1", "first_rise", "first rise (P first above 0.5), T"),
+                           ("p1", "peak", "impact peak, 2.3 <= T <= 3.2"),
+                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2")])
 
 
 def heinrich(v: Validation):
@@ -274,24 +314,24 @@ def heinrich(v: Validation):
     v.post("heinrich_plots.py", fine)
     res = json.loads((fine / "heinrich.json").read_text())
     sl = s["slides"][0]
-    it.rows.append(Row("wedge stop time (s)", _num(sl["stop_time_s"], "{:.3f}"), "about 1 (expected for the free wedge)", "0.9-1.1",
-                       sl["stop_time_s"] is not None and 0.9 <= sl["stop_time_s"] <= 1.1))
+    it.rows.append(scored("heinrich.stop_time_s", "wedge stop time (s)", sl["stop_time_s"],
+                          _num(sl["stop_time_s"], "{:.3f}")))
     it.rows.append(Row("wedge peak speed (m/s)", f"{sl['peak_speed_m_s']:.3f}", "", ""))
     for g, c in res["crests"].items():
         it.rows.append(Row(f"leading crest at {g.removesuffix('_eta_m')} (cm, s)",
                            f"{_num(100 * c['eta_m'] if c['eta_m'] is not None else None, '{:.2f}')} at "
                            f"{_num(c['t_s'], '{:.2f}')}", "", ""))
     sp = res.get("crest_speed_over_sqrt_gh")
-    it.rows.append(Row("leading-crest speed / sqrt(g h), x = 3 to 5 m", _num(sp, "{:.3f}"), "1 (long wave)", "+- 10 %",
-                       sp is not None and abs(sp - 1) <= 0.1))
+    it.rows.append(scored("heinrich.crest_speed", "leading-crest speed / sqrt(g h), x = 3 to 5 m", sp,
+                          _num(sp, "{:.3f}")))
     it.rows.append(Row("largest run-up on the 15 deg beach (m)", _num(res.get("max_runup_m"), "{:.3f}"), "", ""))
     conv = fine / "convergence.json"
     v.post("convergence.py", *folders, "--t-end", "3.0", "--json", conv)
     pair = json.loads(conv.read_text())["pairs"][-1]
     for g, c in pair["gauges"].items():
         r = c["rms_difference_m"]
-        it.rows.append(Row(f"{g}: RMS difference {100 * spacings[0]:g} cm against {100 * spacings[1]:g} cm (mm), "
-                           "0-3 s", f"{1000 * r:.1f}", "0", "< 5", 1000 * r < 5))
+        it.rows.append(scored("heinrich.convergence_rms_mm", f"{g}: RMS difference {100 * spacings[0]:g} cm against "
+                              f"{100 * spacings[1]:g} cm (mm), 0-3 s", 1000 * r, f"{1000 * r:.1f}"))
     it.rows += health_rows(s, 3.0)
     it.figures += [fine / "heinrich_series.png", fine / "heinrich_profiles.png", fine / "convergence.png"]
     return it
@@ -311,22 +351,27 @@ def zhou_teng(v: Validation):
     res = json.loads((folder / "bp11.json").read_text())
     for who, block in (("isph_mpi", res["gauges"]), ("linear potential flow", res["reference"]["gauges"])):
         for g, c in block.items():
-            target, ok = ("<= 20 %", c["rms_over_max"] <= 0.20) if who == "isph_mpi" else ("", None)
-            it.rows.append(Row(f"{who}, {g}: RMS / largest measured abs(eta), 0-2 s", f"{100 * c['rms_over_max']:.0f} %",
-                               f"largest abs(eta) = {c['max_abs_measured']:.2f} mm", target, ok))
-            scored = who == "isph_mpi" and g == "g2"  # the paper scores g2 by R^2 (Table 3)
-            it.rows.append(Row(f"{who}, {g}: R^2, 0-2 s", f"{c['r2']:.3f}",
-                               "0.931 (the paper's best model)" if g == "g2" else "",
-                               ">= 0.93" if scored else "", c["r2"] >= 0.93 if scored else None))
+            ours = who == "isph_mpi"  # the potential flow is reported beside, not scored
+            rms_row = scored("zhou_teng.rms_over_max", f"{who}, {g}: RMS / largest measured abs(eta), 0-2 s",
+                             c["rms_over_max"], f"{100 * c['rms_over_max']:.0f} %",
+                             reference=f"largest abs(eta) = {c['max_abs_measured']:.2f} mm")
+            it.rows.append(rms_row if ours else Row(rms_row.quantity, rms_row.model, rms_row.reference))
+            if ours and g == "g2":  # the paper scores g2 by R^2 (Table 3)
+                it.rows.append(scored("zhou_teng.g2_r2", f"{who}, {g}: R^2, 0-2 s", c["r2"], f"{c['r2']:.3f}"))
+            else:
+                it.rows.append(Row(f"{who}, {g}: R^2, 0-2 s", f"{c['r2']:.3f}",
+                                   TARGETS["zhou_teng.g2_r2"].reference if g == "g2" else ""))
             for lead in ("leading_trough", "leading_crest"):
                 w = c[lead]
                 if not w or w.get("model") is None:
                     continue
                 (tm, m), (te, e) = w["model"], w["measured"]  # (t, eta)
-                okw = (abs(m - e) <= 0.2 * abs(e) and abs(tm - te) <= 0.1) if who == "isph_mpi" else None
-                it.rows.append(Row(f"{who}, {g}: {lead.replace('_', ' ')} (mm at s)",
-                                   f"{m:.2f} at {tm:.2f}", f"{e:.2f} at {te:.2f}",
-                                   "+- 20 %, +- 0.1 s" if who == "isph_mpi" else "", okw))
+                label = f"{who}, {g}: {lead.replace('_', ' ')} (mm at s)"
+                if who == "isph_mpi":
+                    it.rows.append(scored("zhou_teng.leading_wave", label, (m, tm, e, te), f"{m:.2f} at {tm:.2f}",
+                                          reference=f"{e:.2f} at {te:.2f}"))
+                else:
+                    it.rows.append(Row(label, f"{m:.2f} at {tm:.2f}", f"{e:.2f} at {te:.2f}"))
     it.rows += health_rows(s, 2.0)
     it.figures.append(folder / "bp11_gauges.png")
     it.runs.append((f"dx = {1000 * dx:g} mm", s))
@@ -372,10 +417,15 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
                 lines += [f"![{it.name} {Path(png).stem}]({fig_dir.name}/{dest.name})", ""]
     for name, msg in failures:
         lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
+    lines += ["## The targets", "", "Every band above, as the code holds it (`TARGETS` in `isph_mpi/validate.py`); "
+              "a figure with no band is reported only.", "", "| key | reference | band |", "|---|---|---|"]
+    lines += [f"| `{k}` | {t.reference} | {t.band or '(reported)'} |" for k, t in TARGETS.items()]
+    lines.append("")
     report.write_text("\n".join(lines))
     data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(), "wall_seconds": wall,
             "items": {it.name: {"title": it.title, "rows": [r.as_dict() for r in it.rows]} for it in items},
-            "failures": dict(failures)}
+            "failures": dict(failures),
+            "targets": {k: {"reference": t.reference, "band": t.band} for k, t in TARGETS.items()}}
     report.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
 
 
