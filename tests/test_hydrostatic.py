@@ -64,6 +64,10 @@ def test_conservation(tank):
     change = sim.fluid_volume() / tank["vol0"] - 1
     print(f"fluid volume change {100 * change:+.4f} %")
     assert abs(change) < 1e-3
+    # what the valves and the clamp would act on: nothing in still water (2 ranks: all zero)
+    counts = [sim.comm.allreduce(k) for k in (sim.clamped, sim.wall_crossings, sim.fast_steps, sim.speed_limited,
+                                              sim.pushed_out)]
+    assert counts == [0, 0, 0, 0, 0], counts
 
 
 def test_wall_probes_read_the_hydrostatic_pressure(tank):
