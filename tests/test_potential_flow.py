@@ -57,12 +57,17 @@ def _modal(profile, kin, depth, length, gauges, t_end, dt, n_modes=400):
     def b_modes(t):
         return norm * (basis @ (weights * profile.thickness(xf - kin(t)[0])))
 
-    e, phi = -b_modes(0.0) / ch, np.zeros(n_modes)
     kt = k * np.tanh(k * depth)
 
     def rates(e, phi, t):
         return kt * phi, -G * (e + b_modes(t) / ch)
 
+    return _integrate_modes(rates, b_modes, ch, k, gauges, t_end, dt)
+
+
+def _integrate_modes(rates, b_modes, ch, k, gauges, t_end, dt):
+    """RK4 from rest (e = -b/cosh(kh), phi = 0); eta at the gauges after every step."""
+    e, phi = -b_modes(0.0) / ch, np.zeros(len(k))
     at_gauges = np.cos(np.outer(k, gauges))
     out = []
     for n in range(int(round(t_end / dt))):
@@ -151,13 +156,7 @@ def _second_order_modal(profile, kin, depth, length, gauges, t_end, dt, n_modes=
     def rates(e, phi, t):
         return kt * phi + second_order_flux(phi, t) / ch, -G * (e + b_modes(t) / ch)
 
-    e, phi = -b_modes(0.0) / ch, np.zeros(n_modes)
-    at_gauges = np.cos(np.outer(k, gauges))
-    out = []
-    for n in range(int(round(t_end / dt))):
-        e, phi = rk4_step(rates, e, phi, n * dt, dt)
-        out.append(at_gauges.T @ (e + b_modes((n + 1) * dt) / ch))
-    return np.array(out)
+    return _integrate_modes(rates, b_modes, ch, k, gauges, t_end, dt)
 
 
 HUMP = dict(depth=0.2, length=2.0, x_mid=0.5, accel=2.0, t_go=0.5, gauges=[0.5, 1.0, 1.5], dt=2e-3, t_end=0.8)
