@@ -185,6 +185,9 @@ def health_rows(summary, end_s):
         Row("negative pressures clamped (particle-steps)", f"{summary['negative_pressure_clamped_particle_steps']}",
             "", ""),
     ]
+    if summary.get("no_penetration_particle_steps"):
+        rows.append(Row("particle-steps changed by the kinematic wall condition (solver.wall_no_penetration)",
+                        str(summary["no_penetration_particle_steps"]), "", ""))
     for key, name in (("speed_limited_particle_steps", "speed-limited particle-steps (safety valve)"),
                       ("pushed_out_of_walls_and_slides", "particles pushed out of walls (safety valve)")):
         if summary.get(key):
