@@ -56,6 +56,17 @@ class Slide:
 
 
 @dataclass(frozen=True)
+class InitialWave:
+    """A solitary wave on the still water at the start (:mod:`isph_mpi.wave`)."""
+    height_m: float
+    depth_m: float
+    crest_x_m: float
+    direction: str  # "negative_x" or "positive_x"
+    theory: str = "boussinesq"  # or "long_wave"
+    still_level_m: float = 0.0  # the top of the water box under the crest
+
+
+@dataclass(frozen=True)
 class Gauge:
     name: str
     x_m: float
@@ -125,6 +136,7 @@ class Case:
     probe_interval_s: float = 0.001
     slides: tuple = ()
     runup_beach_m: tuple | None = None  # ((x0, y0), (x1, y1)): the beach line, water's edge searched along it
+    initial_wave: InitialWave | None = None  # [initial_wave]: a solitary wave at the start
     vtk_enabled: bool = True
     checkpoint_enabled: bool = True
     checkpoint_interval_s: float = 0.0  # 0: at every snapshot time
@@ -145,10 +157,13 @@ class Case:
     def fast_speed(self) -> float:
         """The speed (m/s) above which a fluid particle-step counts as fast in summary.json:
         ``solver.fast_speed_m_s``, or Ritter's dam-break front speed ``2 sqrt(g H)`` of the
-        tallest water box, the fastest a flow released from rest by gravity alone can run."""
+        tallest water box, the fastest a flow released from rest by gravity alone can run (with
+        an ``[initial_wave]``, H is at least its depth plus its height: twice its celerity)."""
         if self.fast_speed_m_s > 0:
             return self.fast_speed_m_s
         height = max(w.box_m[3] - w.box_m[2] for w in self.water)
+        if self.initial_wave is not None:
+            height = max(height, self.initial_wave.depth_m + self.initial_wave.height_m)
         return 2.0 * math.sqrt(math.hypot(*self.gravity_m_s2) * height)
 
     @property
@@ -290,6 +305,18 @@ SCHEMA = {
     },
     "runup": {
         "beach_m": (list, [], lambda v: len(v) in (0, 2), "two points [[x0, y0], [x1, y1]] along the beach"),
+    },
+}
+#: sections that are optional as a whole: their required keys are required only when the section is there
+OPTIONAL_SCHEMA = {
+    "initial_wave": {
+        "height_m": (float, REQUIRED, _pos, "the solitary wave's height H > 0 in m above the still level"),
+        "depth_m": (float, REQUIRED, _pos, "the still depth d > 0 in m under the crest (the water box's height)"),
+        "crest_x_m": (float, REQUIRED, lambda v: math.isfinite(v), "the crest's x position at t = 0 in m"),
+        "direction": (str, REQUIRED, lambda v: v in ("negative_x", "positive_x"),
+                      "\"negative_x\" or \"positive_x\", the direction the wave travels"),
+        "theory": (str, "boussinesq", lambda v: v in ("boussinesq", "long_wave"),
+                   "\"boussinesq\" (U = c eta/(d + eta), w from continuity) or \"long_wave\" (u = sqrt(g/d) eta)"),
     },
 }
 MOTIONS = ("free", "lncosh", "table", "quadratic")
@@ -529,7 +556,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"case file {path or '<text>'}: not valid TOML ({exc}); fix the syntax") from None
-    known = set(SCHEMA) | set(ARRAY_SCHEMA)
+    known = set(SCHEMA) | set(ARRAY_SCHEMA) | set(OPTIONAL_SCHEMA)
     unknown = sorted(set(raw) - known)
     if unknown:
         raise CaseError(f"[{unknown[0]}]: unknown section; known sections are {', '.join(sorted(known))}")
@@ -590,6 +617,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
                             table, d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
                             d["table_interpolation"], d["fill"], d["acceleration_m_s2"], d["accelerate_until_s"],
                             d["stop_time_s"], d["shape"]))
+    wave = _initial_wave(raw["initial_wave"], water) if "initial_wave" in raw else None
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
 
@@ -645,12 +673,33 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],
         probes=tuple(probes), probe_interval_s=sec["probes"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
-        slides=tuple(slides), runup_beach_m=beach,
+        slides=tuple(slides), runup_beach_m=beach, initial_wave=wave,
         checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
         checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
     )
     _check_geometry(case)
     return case
+
+
+def _initial_wave(table, water) -> InitialWave:
+    """``[initial_wave]``: its keys, and a crest that stands on a water box as deep as ``depth_m``.
+
+    The still level is the top of the water box under the crest; the wave is
+    ``eta = H sech^2(gamma (x - X1)/d)`` above it (:mod:`isph_mpi.wave`)."""
+    d = _section(table, OPTIONAL_SCHEMA["initial_wave"], "initial_wave")
+    if d["height_m"] > 0.78 * d["depth_m"]:
+        raise CaseError(f"initial_wave.height_m: {d['height_m']:g} m is more than 0.78 depth_m (a solitary wave "
+                        f"that high breaks at once); give at most {0.78 * d['depth_m']:.3g} m")
+    under = [w for w in water if w.box_m[0] <= d["crest_x_m"] <= w.box_m[1]]
+    if not under:
+        raise CaseError(f"initial_wave.crest_x_m: {d['crest_x_m']:g} m is over no [[water]] box; "
+                        f"put the crest over the still water")
+    box = max(under, key=lambda w: w.box_m[3]).box_m
+    depth = box[3] - box[2]
+    if abs(depth - d["depth_m"]) > 1e-6 * depth:
+        raise CaseError(f"initial_wave.depth_m: {d['depth_m']:g} m is not the depth of the water box under the crest "
+                        f"({depth:g} m); give depth_m = {depth:g}")
+    return InitialWave(d["height_m"], d["depth_m"], d["crest_x_m"], d["direction"], d["theory"], box[3])
 
 
 def _check_geometry(case: Case) -> None:
@@ -671,6 +720,13 @@ def _check_geometry(case: Case) -> None:
         if not (x0 < g.x_m < x1):
             raise CaseError(f"gauges.x_m.{g.name}: x = {g.x_m} m lies outside the domain; move the gauge")
     _check_probes(case)
+    wave = case.initial_wave
+    if wave is not None and wave.height_m < 2 * dx:
+        raise CaseError(f"particles.spacing_m: {dx} m is too coarse for the initial wave ({wave.height_m:g} m high: "
+                        f"fewer than 2 rows); use at most {wave.height_m / 2:.3g} m")
+    if wave is not None and wave.still_level_m + wave.height_m > y1:
+        raise CaseError(f"initial_wave.height_m: the crest ({wave.still_level_m + wave.height_m:g} m) is above "
+                        f"domain.box_m; raise the box's y_max")
     for sl in case.slides:
         for pt in sl.polygon_m:
             if not (x0 <= pt[0] <= x1 and y0 <= pt[1] <= y1):

@@ -12,8 +12,8 @@ machine into swap. So the count is estimated from the case's geometry, without t
 * slides: the outline's length over dx times the layer count, at most the area over dx^2.
 
 For the cases in ``runs/`` at their spacing and at twice it, the fluid count is within 0.5 % of
-the particles generated (a few too many: lattice points less than dx/2 from an inclined wall
-are dropped) and the boundary count within 6 % (the corners); ``tests/test_bad_input.py``
+the particles generated (lattice points less than dx/2 from an inclined wall are dropped: a
+strip dx/2 wide along it is taken off) and the boundary count within 6 % (the corners); ``tests/test_bad_input.py``
 checks it on every case.
 
 Memory (measured on the 2-core development machine, see :data:`RUN_BYTES_PER_PARTICLE` and the
@@ -72,6 +72,23 @@ def _fluid_fraction(case, box):
     return float(keep.mean())
 
 
+def _inclined_strip(case, box):
+    """Half the length of the inclined wall lines inside a water box: the lattice drops the points
+    less than dx/2 from a wall, none along a wall on the lattice's lines (they sit at dx/2) but a
+    strip dx/2 wide along an inclined one (the 1:19.85 beach of BP04 holds 3 % of its water)."""
+    x0, x1, y0, y1 = box
+    total = 0.0
+    for wall in case.walls:
+        for a, b in zip(wall.points_m, wall.points_m[1:]):
+            if a[0] == b[0] or a[1] == b[1]:
+                continue
+            s = (np.arange(1000) + 0.5) / 1000
+            px, py = a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])
+            inside = (px > x0) & (px < x1) & (py > y0) & (py < y1)
+            total += 0.5 * math.dist(a, b) * float(inside.mean())
+    return total
+
+
 def lattice_points(case):
     """Lattice points of all water boxes (what every rank holds at start-up)."""
     dx = case.spacing_m
@@ -87,7 +104,13 @@ def estimate_particles(case):
     for w in case.water:
         x0, x1, y0, y1 = w.box_m
         n_box = math.floor((x1 - x0) / dx + 1e-9) * math.floor((y1 - y0) / dx + 1e-9)
-        n_fluid += n_box * _fluid_fraction(case, w.box_m)
+        n_fluid += n_box * _fluid_fraction(case, w.box_m) - _inclined_strip(case, w.box_m) / dx
+    wave = case.initial_wave
+    if wave is not None:  # the crest above the still level (isph_mpi.wave)
+        from .wave import estimate_crest_particles
+
+        box = max((w for w in case.water if w.box_m[0] <= wave.crest_x_m <= w.box_m[1]), key=lambda w: w.box_m[3])
+        n_fluid += estimate_crest_particles(wave, box.box_m, dx)
     n_boundary = 0.0
     for wall in case.walls:
         for a, b in zip(wall.points_m, wall.points_m[1:]):

@@ -121,6 +121,12 @@ def generate_particles(case):
         return out
 
     fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None)
+    wave = case.initial_wave
+    if wave is not None:  # the crest above the still level, on the lattice of the water box under it
+        from .wave import crest_particles
+
+        box = max((w for w in case.water if w.box_m[0] <= wave.crest_x_m <= w.box_m[1]), key=lambda w: w.box_m[3])
+        fluid = np.concatenate([fluid, crest_particles(wave, box.box_m, case.walls, dx, wave.still_level_m)])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     parts = [fluid, walls] + slide_pts
     x = np.concatenate(parts)
@@ -206,14 +212,23 @@ class Simulation:
                 xa, xb, ya, yb = wat.box_m
                 inbox = (kind == FLUID) & (x[:, 0] >= xa) & (x[:, 0] <= xb) & (x[:, 1] >= ya) & (x[:, 1] <= yb)
                 p0[inbox] = np.maximum(p0[inbox], self.rho0 * gmag * (yb - x[inbox, 1]))
+            v0 = np.zeros_like(x)
+            wave = self.case.initial_wave
+            if wave is not None:  # the solitary wave's velocity, hydrostatic under its surface
+                from .wave import elevation, velocity
+
+                fl = kind == FLUID
+                top = wave.still_level_m + elevation(wave, x[fl, 0])
+                p0[fl] = np.maximum(p0[fl], self.rho0 * gmag * (top - x[fl, 1]))
+                v0[fl] = velocity(wave, x[fl], wave.still_level_m, gmag)
             mine = owner_of(cuts, x[:, 0]) == self.rank
             n_l = int(mine.sum())
             z2 = np.zeros((n_l, 2))
-            self.owned = Owned(x=x[mine].copy(), v=z2.copy(), acc=z2.copy(),
+            self.owned = Owned(x=x[mine].copy(), v=v0[mine].copy(), acc=z2.copy(),
                                m=np.full(n_l, mass), p=p0[mine].copy(), rho=np.full(n_l, self.rho0),
                                kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
                                nw=normal[mine].copy(), body=body[mine].copy())
-            del x, kind, gid
+            del x, kind, gid, v0
 
     def _global_cuts(self, x, kind):
         """Slab cuts that share the work of a global particle set (the same on every rank)."""
