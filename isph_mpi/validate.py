@@ -333,8 +333,54 @@ def zhou_teng(v: Validation):
     return it
 
 
+def bp04(v: Validation):
+    """Synolakis (1987), NTHMP BP04: profiles at t/T = 15-30, the largest run-up, the wave at the
+    toe; --quick at d/20, --full at d/20 and d/30 with the run-up's convergence."""
+    it = Item("bp04", "Breaking solitary wave on a 1:19.85 beach, H/d = 0.3: Synolakis (1987), NTHMP BP04 "
+              "(runs/synolakis_bp04_breaking.toml)")
+    d = 0.15
+    end = 45 * math.sqrt(d / G)
+    divs = (20,) if v.mode == "quick" else (20, 30)
+    results = []
+    for div in divs:
+        folder, s = v.run(RUNS / "synolakis_bp04_breaking.toml", f"bp04_d{div}", d / div, end)
+        v.post("bp04_compare.py", folder)
+        results.append((div, json.loads((folder / "bp04.json").read_text()), folder))
+        it.runs.append((f"dx = d/{div}", s))
+    div, res, folder = results[-1]
+    for tt, p in res["profiles"].items():
+        rms_h = p.get("rms_over_H")
+        it.rows.append(Row(f"d/{div}: profile t/T = {tt}, RMS of eta / H over x/d = "
+                           + (f"{p['x_range_d'][0]:.1f} to {p['x_range_d'][1]:.1f}" if rms_h is not None else "-"),
+                           _num(None if rms_h is None else 100 * rms_h, "{:.1f} %"), "Synolakis (1987) profiles",
+                           "<= 15 %", rms_h is not None and rms_h <= 0.15))
+    for dv, r, _ in results:
+        ru = r["runup"]
+        pts = ", ".join(f"{p['R_d']:.3f} (H/d {p['H_d']:.3f})" for p in ru["lab_points"])
+        it.rows.append(Row(f"d/{dv}: largest run-up R/d (at t/T)", f"{ru['max_R_d']:.3f} ({ru['t_of_max_over_T']:.1f})",
+                           f"{ru['lab_R_d']:.3f}: mean of {pts}", "+- 10 %", abs(ru["relative_error"]) <= 0.10))
+    if len(results) > 1:
+        a, b = results[0][1]["runup"]["max_R_d"], results[1][1]["runup"]["max_R_d"]
+        it.rows.append(Row(f"run-up R/d, d/{results[0][0]} against d/{results[1][0]}", f"{100 * (a / b - 1):+.1f} %",
+                           "0", "within 5 %", abs(a / b - 1) <= 0.05))
+    toe = res["toe"]
+    if "missing" not in toe:
+        it.rows += [Row(f"d/{div}: crest height at the toe x = X0 / H", f"{toe['crest_height_over_H']:.3f}",
+                        "1 (solitary wave)", ""),
+                    Row(f"d/{div}: crest time at the toe - theory (T)", f"{toe['crest_time_error_over_T']:+.2f}",
+                        f"{toe['theory_crest_time_s']:.3f} s, c = sqrt(g (d + H))", ""),
+                    Row(f"d/{div}: wave shape at the toe, RMS / H", f"{100 * toe['shape_rms_over_H']:.1f} %", "0", "")]
+    h = res["health"]
+    it.rows.append(Row(f"d/{div}: most fluid faster than 2 sqrt(g (d + H)) = {h['fast_speed_m_s']:.2f} m/s in a "
+                       "snapshot", f"{100 * h['largest_fast_share_in_a_snapshot']:.3f} % (t = {h['at_t_s']:.2f} s)",
+                       "", "<= 0.1 %", h["largest_fast_share_in_a_snapshot"] <= 0.001))
+    it.rows += health_rows(it.runs[-1][1], end)
+    it.figures.append(folder / "bp04.png")
+    return it
+
+
 ITEMS = {"still_tank": still_tank, "front_1x2m": front_1x2m, "koshizuka_oka": koshizuka_oka, "buchner": buchner,
-         "lobovsky": lobovsky, "heinrich": heinrich, "zhou_teng": zhou_teng}
+         "lobovsky": lobovsky, "heinrich": heinrich, "zhou_teng": zhou_teng, "bp04": bp04}
 
 
 # --- the report -------------------------------------------------------------------------------

@@ -127,6 +127,28 @@ BAD += [
     ("quadratic_without_acceleration", _motion('motion = "quadratic"\naccelerate_until_s = 0.5'),
      "acceleration_m_s2"),
 ]
+BP04_BASE = (ROOT / "runs" / "synolakis_bp04_breaking.toml").read_text()
+
+
+def _wave_edit(old, new):
+    assert old in BP04_BASE, old
+    return BP04_BASE.replace(old, new, 1)
+
+
+# the solitary wave of [initial_wave]: a key missing, a bad value, a crest off the water, a depth
+# that is not the water's, a wave too high to exist or too low for the lattice
+BAD += [
+    ("wave_height_missing", _wave_edit("height_m = 0.045", ""), "initial_wave.height_m: missing required key"),
+    ("wave_bad_direction", _wave_edit('direction = "negative_x"', 'direction = "left"'), "initial_wave.direction"),
+    ("wave_bad_theory", _wave_edit('theory = "boussinesq"', 'theory = "stokes"'), "initial_wave.theory"),
+    ("wave_unknown_key", _wave_edit("height_m = 0.045", "height_m = 0.045
+amplitude_m = 0.02"),
+     "initial_wave.amplitude_m"),
+    ("wave_crest_over_no_water", _wave_edit("crest_x_m = 3.6663", "crest_x_m = -1.0"), "initial_wave.crest_x_m"),
+    ("wave_depth_not_the_water", _wave_edit("depth_m = 0.15", "depth_m = 0.2"), "initial_wave.depth_m"),
+    ("wave_too_high", _wave_edit("height_m = 0.045", "height_m = 0.14"), "initial_wave.height_m"),
+    ("wave_too_low_for_spacing", _wave_edit("height_m = 0.045", "height_m = 0.01"), "particles.spacing_m"),
+]
 # a table file beside the case file: (id, its content, the key)
 TABLES = [
     ("table_file_one_column", "# s only\n0.0\n0.1\n0.3\n", "1 column"),
