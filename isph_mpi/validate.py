@@ -4,9 +4,10 @@ Runs the validation cases, post-processes each with its script in ``postprocess/
 one report: ``docs/validation.md`` (a table per case, every figure beside its reference and its
 target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` (the same rows).
 
-* ``--quick`` (default): coarse spacings, about 5 minutes on 2 cores;
+* ``--quick`` (default): coarse spacings, about 5 minutes on 2 cores, and the BP04 breaking
+  wave at d/20 (``--only bp04``; its 45 T alone take longer than the rest, README);
 * ``--full``: the spacings the README quotes (Heinrich 2 and 1 cm, Zhou & Teng 4 mm, the dam
-  breaks at H/60), an hour or more.
+  breaks at H/60, BP04 at d/20 and d/30), several hours.
 
 Each case runs as ``mpirun -n RANKS python -m isph_mpi CASE --spacing DX --end-time T`` in its
 own output folder under ``--out`` (default ``output/validation``). A run that goes unstable is a

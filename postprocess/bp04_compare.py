@@ -9,11 +9,12 @@ The case is built in these axes; the script still takes the shoreline from the r
 (where it crosses the still level) and the offshore direction from the wave's direction, so a
 mirrored or shifted case reads the same.
 
-* **Profiles** at t/T = 15, 20, 25, 30 against profiles/Case0_3_tNN.txt: the model's surface in
-  bins of dx along x is the highest fluid particle plus dx/2 (particles with no other fluid
-  particle within 1.5 dx, single drops of spray, do not count); a dry bin on the beach reads the
-  bed. The model is interpolated to the measured x and the RMS of (model - measured) eta is given
-  over the measured x range, as a fraction of H.
+* **Profiles** at t/T = 15, 20, 25, 30 against profiles/Case0_3_tNN.txt: the model's surface at
+  each measured x found as the gauges find it (:func:`indicator_surface`: where the fluid
+  indicator drops through 1/2 going up from the bed; a dry line reads the bed), and the RMS of
+  (model - measured) eta over the measured x range, as a fraction of H. Beside it (in the JSON
+  and the plot) the highest fluid particle plus dx/2 in bins of dx (:func:`top_particle_surface`),
+  which reads low by up to dx/2 where the top row has settled and high under spray.
 * **Run-up**: the largest R/d of runup.csv (the beach line's water's edge, height above the
   still level), after a running median over 5 samples (0.05 s) that drops one-sample spikes of
   a film or a drop on the beach; the raw maximum beside it. The monitor finds the edge where
@@ -82,26 +83,59 @@ class Axes:
         return np.maximum(-self.slope * np.asarray(x_b, float), -self.d)
 
 
-def model_surface(x, kind, ax):
-    """The model's surface (benchmark x bin centres, eta in m) from one snapshot's particles."""
-    dx = ax.dx
-    p = x[kind == 0][:, :2]
-    # single drops: no other fluid particle within 1.5 dx
+def top_particle_surface(x, kind, ax):
+    """The surface as the highest fluid particle plus dx/2 in bins of dx along x (benchmark x
+    bin centres, eta in m); particles with no other fluid particle within 1.5 dx (single drops)
+    do not count; a bin with no water reads the bed."""
     from isph_mpi.physics.neighbours import build_neighbour_lists
 
-    ptr, _ = build_neighbour_lists(np.ascontiguousarray(p), len(p), len(p), 1.5 * dx)
+    dx = ax.dx
+    p = np.ascontiguousarray(x[kind == 0][:, :2])
+    ptr, _ = build_neighbour_lists(p, len(p), len(p), 1.5 * dx)
     p = p[np.diff(ptr) > 1]  # the list holds the particle itself
     xb = ax.xb(p[:, 0])
     y = p[:, 1] - ax.wave.still_level_m
-    lo, hi = xb.min(), xb.max()
-    edges = np.arange(lo - dx, hi + 2 * dx, dx)
+    edges = np.arange(xb.min() - dx, xb.max() + 2 * dx, dx)
     idx = np.digitize(xb, edges) - 1
     top = np.full(len(edges) - 1, -np.inf)
     np.maximum.at(top, idx, y + 0.5 * dx)
     centres = 0.5 * (edges[:-1] + edges[1:])
     bed = ax.bed(centres)
-    eta = np.where(np.isfinite(top), top, bed)
-    return centres, np.maximum(eta, bed)
+    return centres, np.maximum(np.where(np.isfinite(top), top, bed), bed)
+
+
+def indicator_surface(x, kind, ax, xb_points):
+    """The surface at benchmark x ``xb_points`` (m) as the gauges find it
+    (:mod:`isph_mpi.monitors`): up a vertical line from the bed, where the kernel-smoothed fluid
+    indicator first drops through 1/2 (sampled every dx/4, interpolated); spray above the water
+    column does not count; a line with no wet point (the dry beach, a film thinner than about
+    dx/2) reads the bed."""
+    from isph_mpi.physics.indicator import fluid_indicator
+    from isph_mpi.physics.kernels import KERNEL_IDS, lattice_kernel_sum
+
+    c = ax.case
+    dx, h, kern = ax.dx, c.h_factor * ax.dx, KERNEL_IDS[c.kernel]
+    pts_all = np.ascontiguousarray(x[:, :2], dtype=np.float64)
+    kind = np.ascontiguousarray(kind, dtype=np.int8)
+    m = np.full(len(pts_all), c.density_kg_m3 / lattice_kernel_sum(dx, h, kern))
+    step = 0.25 * dx
+    xb_points = np.asarray(xb_points, float)
+    x_case = ax.x_shore + ax.offshore * xb_points
+    bed = ax.bed(xb_points)
+    ys = np.arange(-ax.d - dx, 2.0 * ax.d, step)
+    grid = np.stack([np.repeat(x_case, len(ys)), np.tile(ys + ax.wave.still_level_m, len(x_case))], axis=1)
+    ind = fluid_indicator(np.ascontiguousarray(grid), pts_all, m, kind, len(pts_all), h, kern,
+                          c.density_kg_m3).reshape(len(x_case), len(ys))
+    eta = bed.copy()
+    for i, col in enumerate(ind):
+        wet = np.flatnonzero(col >= 0.5)
+        if len(wet) == 0:
+            continue
+        dry = np.flatnonzero(col[wet[0]:] < 0.5)
+        top = wet[0] + (dry[0] - 1 if len(dry) else len(col) - 1 - wet[0])
+        y = ys[top] + (step * (col[top] - 0.5) / (col[top] - col[top + 1]) if top + 1 < len(ys) else 0.0)
+        eta[i] = max(y, bed[i])
+    return eta
 
 
 def compare_profiles(out, ax, data_dir=BP04):
@@ -114,16 +148,19 @@ def compare_profiles(out, ax, data_dir=BP04):
             res[str(tt)] = {"missing": f"no snapshot at t/T = {tt}"}
             continue
         t, x, d = snaps[key]
-        xc, eta = model_surface(x, d["kind"], ax)
-        eta_d = eta / ax.d
-        model_at_lab = np.interp(lab[:, 0] * ax.d, xc, eta_d, left=np.nan, right=np.nan)
-        err = model_at_lab - lab[:, 1]
+        xg = np.arange(-12.0 * ax.d, 25.0 * ax.d, ax.dx)
+        eta_g = indicator_surface(x, d["kind"], ax, xg) / ax.d
+        err = indicator_surface(x, d["kind"], ax, lab[:, 0] * ax.d) / ax.d - lab[:, 1]
+        xc, eta_top = top_particle_surface(x, d["kind"], ax)
+        err_top = np.interp(lab[:, 0] * ax.d, xc, eta_top / ax.d, left=np.nan, right=np.nan) - lab[:, 1]
+        hd = ax.H / ax.d
         res[str(tt)] = {"t_s": t, "x_range_d": [float(lab[:, 0].min()), float(lab[:, 0].max())],
-                        "n_points": int(len(lab)), "rms_eta_d": rms(err),
-                        "rms_over_H": rms(err) / (ax.H / ax.d),
-                        "max_abs_error_over_H": float(np.nanmax(np.abs(err))) / (ax.H / ax.d),
-                        "mean_error_over_H": float(np.nanmean(err)) / (ax.H / ax.d)}
-        curves[tt] = (xc / ax.d, eta_d, lab)
+                        "n_points": int(len(lab)), "rms_eta_d": rms(err), "rms_over_H": rms(err) / hd,
+                        "max_abs_error_over_H": float(np.nanmax(np.abs(err))) / hd,
+                        "mean_error_over_H": float(np.nanmean(err)) / hd,
+                        "top_particle": {"rms_over_H": rms(err_top) / hd,
+                                         "mean_error_over_H": float(np.nanmean(err_top)) / hd}}
+        curves[tt] = (xg / ax.d, eta_g, lab, xc / ax.d, eta_top / ax.d)
     return res, curves
 
 
@@ -178,7 +215,7 @@ def health(out, ax):
         umax = max(umax, float(speed.max()))
         if share > worst or t_worst is None:
             worst, t_worst = share, t
-    steps = max(s.get("fluid_particle_steps", 0), 1)
+    steps = max(s["n_fluid"] * s["steps"], 1)  # all segments of a restarted run
     return {"status": s["status"], "t_end_s": s["t_end"], "n_fluid": s["n_fluid"], "n_boundary": s["n_boundary"],
             "spacing_m": ax.dx, "d_over_dx": ax.d / ax.dx, "steps": s["steps"], "wall_seconds": s["wall_seconds"],
             "n_ranks": s["n_ranks"],
@@ -215,7 +252,9 @@ def _report(res):
     for tt, p in res["profiles"].items():
         if "rms_over_H" in p:
             print(f"  profile t/T = {tt}: RMS {100 * p['rms_over_H']:.1f} % of H over x/d = {p['x_range_d'][0]:.2f} "
-                  f"to {p['x_range_d'][1]:.2f} (mean {100 * p['mean_error_over_H']:+.1f} %)")
+                  f"to {p['x_range_d'][1]:.2f} (mean {100 * p['mean_error_over_H']:+.1f} %); highest particle: "
+                  f"{100 * p['top_particle']['rms_over_H']:.1f} % "
+                  f"(mean {100 * p['top_particle']['mean_error_over_H']:+.1f} %)")
         else:
             print(f"  profile t/T = {tt}: {p['missing']}")
     r = res["runup"]
@@ -225,11 +264,13 @@ def _report(res):
           f"lab {r['lab_R_d']:.4f} ({pts}): {100 * r['relative_error']:+.1f} %")
     t = res["toe"]
     if "missing" not in t:
-        print(f"  toe: crest {t['crest_height_over_H']:.3f} H at {t['crest_time_s']:.3f} s (theory {t['theory_crest_time_s']:.3f} s, "
+        print(f"  toe: crest {t['crest_height_over_H']:.3f} H at {t['crest_time_s']:.3f} s "
+              f"(theory {t['theory_crest_time_s']:.3f} s, "
               f"{t['crest_time_error_over_T']:+.2f} T); shape RMS {100 * t['shape_rms_over_H']:.1f} % of H "
               f"({100 * t['shape_rms_over_H_at_best_shift']:.1f} % shifted by {t['best_shift_s']:+.3f} s)")
     print(f"  volume {100 * h['fluid_volume_relative_change']:+.2f} %, wall crossings {h['wall_crossings']} "
-          f"({h['wall_crossings_per_particle_step']:.1e}/particle-step), clamped {h['negative_pressure_clamped_particle_steps']} "
+          f"({h['wall_crossings_per_particle_step']:.1e}/particle-step), "
+          f"clamped {h['negative_pressure_clamped_particle_steps']} "
           f"({h['clamped_share_of_particle_steps']:.1e}), largest share faster than {h['fast_speed_m_s']:.2f} m/s "
           f"{100 * h['largest_fast_share_in_a_snapshot']:.3f} % (t = {h['at_t_s']:.2f} s), fastest "
           f"{h['largest_speed_in_snapshots_m_s']:.2f} m/s")
@@ -247,8 +288,9 @@ def plot(res, extra, path):
         xs = np.linspace(-12, 25, 200)
         a.fill_between(xs, ax.bed(xs * ax.d) / ax.d, -1.05, color="0.85")
         if tt in curves:
-            xc, eta, lab = curves[tt]
-            a.plot(xc, eta, "C0-", lw=1, label=f"isph_mpi, dx = d/{ax.d / ax.dx:.0f}")
+            xc, eta, lab, xt, eta_top = curves[tt]
+            a.plot(xt, eta_top, "C1-", lw=0.6, alpha=0.6, label="highest particle + dx/2")
+            a.plot(xc, eta, "C0-", lw=1, label=f"isph_mpi, dx = d/{ax.d / ax.dx:.0f} (indicator)")
             a.plot(lab[:, 0], lab[:, 1], "k.", ms=4, label="Synolakis (1987)")
             a.set_title(f"t/T = {tt}: RMS {100 * res['profiles'][str(tt)]['rms_over_H']:.1f} % of H")
         a.set_xlim(-12, 25)

@@ -141,8 +141,7 @@ BAD += [
     ("wave_height_missing", _wave_edit("height_m = 0.045", ""), "initial_wave.height_m: missing required key"),
     ("wave_bad_direction", _wave_edit('direction = "negative_x"', 'direction = "left"'), "initial_wave.direction"),
     ("wave_bad_theory", _wave_edit('theory = "boussinesq"', 'theory = "stokes"'), "initial_wave.theory"),
-    ("wave_unknown_key", _wave_edit("height_m = 0.045", "height_m = 0.045
-amplitude_m = 0.02"),
+    ("wave_unknown_key", _wave_edit("height_m = 0.045", "height_m = 0.045\namplitude_m = 0.02"),
      "initial_wave.amplitude_m"),
     ("wave_crest_over_no_water", _wave_edit("crest_x_m = 3.6663", "crest_x_m = -1.0"), "initial_wave.crest_x_m"),
     ("wave_depth_not_the_water", _wave_edit("depth_m = 0.15", "depth_m = 0.2"), "initial_wave.depth_m"),
