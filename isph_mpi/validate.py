@@ -114,6 +114,10 @@ TARGETS = {
     "heinrich.convergence_rms_mm": Target("0", "< 5", lambda r: r < 5.0),
     "zhou_teng.rms_over_max": Target("the record", "<= 20 %", lambda r: r <= 0.20),
     "zhou_teng.g2_r2": Target("0.931 (the paper's best model)", ">= 0.93", lambda r: r >= 0.93),
+    "bp04.profile_rms_over_H": Target("Synolakis (1987) profiles", "<= 15 %", lambda r: r <= 0.15),
+    "bp04.max_runup_R_d": Target("0.547: the lab's points at H/d 0.29-0.31", "+- 10 %", _within(0.5465, 0.10)),
+    "bp04.runup_convergence": Target("0", "within 5 %", lambda r: abs(r) <= 0.05),
+    "bp04.fast_share": Target("", "<= 0.1 %", lambda f: f <= 0.001),
     "zhou_teng.leading_wave": Target("the record", "+- 20 %, +- 0.1 s",
                                      lambda mt: abs(mt[0] - mt[2]) <= 0.2 * abs(mt[2]) and abs(mt[1] - mt[3]) <= 0.1),
 }
@@ -401,19 +405,19 @@ def bp04(v: Validation):
     div, res, folder = results[-1]
     for tt, p in res["profiles"].items():
         rms_h = p.get("rms_over_H")
-        it.rows.append(Row(f"d/{div}: profile t/T = {tt}, RMS of eta / H over x/d = "
-                           + (f"{p['x_range_d'][0]:.1f} to {p['x_range_d'][1]:.1f}" if rms_h is not None else "-"),
-                           _num(None if rms_h is None else 100 * rms_h, "{:.1f} %"), "Synolakis (1987) profiles",
-                           "<= 15 %", rms_h is not None and rms_h <= 0.15))
+        it.rows.append(scored("bp04.profile_rms_over_H", f"d/{div}: profile t/T = {tt}, RMS of eta / H over x/d = "
+                              + (f"{p['x_range_d'][0]:.1f} to {p['x_range_d'][1]:.1f}" if rms_h is not None else "-"),
+                              rms_h, _num(None if rms_h is None else 100 * rms_h, "{:.1f} %")))
     for dv, r, _ in results:
         ru = r["runup"]
         pts = ", ".join(f"{p['R_d']:.3f} (H/d {p['H_d']:.3f})" for p in ru["lab_points"])
-        it.rows.append(Row(f"d/{dv}: largest run-up R/d (at t/T)", f"{ru['max_R_d']:.3f} ({ru['t_of_max_over_T']:.1f})",
-                           f"{ru['lab_R_d']:.3f}: mean of {pts}", "+- 10 %", abs(ru["relative_error"]) <= 0.10))
+        it.rows.append(scored("bp04.max_runup_R_d", f"d/{dv}: largest run-up R/d (at t/T)", ru["max_R_d"],
+                              f"{ru['max_R_d']:.3f} ({ru['t_of_max_over_T']:.1f})",
+                              reference=f"{ru['lab_R_d']:.3f}: mean of {pts}"))
     if len(results) > 1:
         a, b = results[0][1]["runup"]["max_R_d"], results[1][1]["runup"]["max_R_d"]
-        it.rows.append(Row(f"run-up R/d, d/{results[0][0]} against d/{results[1][0]}", f"{100 * (a / b - 1):+.1f} %",
-                           "0", "within 5 %", abs(a / b - 1) <= 0.05))
+        it.rows.append(scored("bp04.runup_convergence", f"run-up R/d, d/{results[0][0]} against d/{results[1][0]}",
+                              a / b - 1, f"{100 * (a / b - 1):+.1f} %"))
     toe = res["toe"]
     if "missing" not in toe:
         it.rows += [Row(f"d/{div}: crest height at the toe x = X0 / H", f"{toe['crest_height_over_H']:.3f}",
@@ -422,9 +426,9 @@ def bp04(v: Validation):
                         f"{toe['theory_crest_time_s']:.3f} s, c = sqrt(g (d + H))", ""),
                     Row(f"d/{div}: wave shape at the toe, RMS / H", f"{100 * toe['shape_rms_over_H']:.1f} %", "0", "")]
     h = res["health"]
-    it.rows.append(Row(f"d/{div}: most fluid faster than 2 sqrt(g (d + H)) = {h['fast_speed_m_s']:.2f} m/s in a "
-                       "snapshot", f"{100 * h['largest_fast_share_in_a_snapshot']:.3f} % (t = {h['at_t_s']:.2f} s)",
-                       "", "<= 0.1 %", h["largest_fast_share_in_a_snapshot"] <= 0.001))
+    it.rows.append(scored("bp04.fast_share", f"d/{div}: most fluid faster than 2 sqrt(g (d + H)) = "
+                          f"{h['fast_speed_m_s']:.2f} m/s in a snapshot", h["largest_fast_share_in_a_snapshot"],
+                          f"{100 * h['largest_fast_share_in_a_snapshot']:.3f} % (t = {h['at_t_s']:.2f} s)"))
     it.rows += health_rows(it.runs[-1][1], end)
     it.figures.append(folder / "bp04.png")
     return it
