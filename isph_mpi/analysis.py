@@ -43,6 +43,16 @@ def r_squared(model, measured):
     return 1.0 - float(np.sum((m - d) ** 2)) / ss_tot
 
 
+def running_median(y, half=2):
+    """The median over ``2 half + 1`` samples centred on each finite sample (NaNs skipped, NaN
+    where the sample itself is NaN): drops the one-sample spikes of a film or a drop in a
+    run-up series."""
+    y = np.asarray(y, float)
+    ok = np.isfinite(y)
+    return np.array([np.median(y[max(0, i - half):i + half + 1][ok[max(0, i - half):i + half + 1]]) if ok[i]
+                     else np.nan for i in range(len(y))])
+
+
 def first_crest_above(t, eta, threshold=0.005):
     """Time and height of the first local maximum above ``threshold`` (m), or (None, None): the
     Heinrich leading crest. :func:`leading_waves` is the scale-free measure for small waves."""

@@ -64,6 +64,7 @@ class InitialWave:
     direction: str  # "negative_x" or "positive_x"
     theory: str = "boussinesq"  # or "long_wave"
     still_level_m: float = 0.0  # the top of the water box under the crest
+    water_box_m: tuple = ()  # that water box: the crest continues its lattice
 
 
 @dataclass(frozen=True)
@@ -703,7 +704,7 @@ def _initial_wave(table, water) -> InitialWave:
     if abs(depth - d["depth_m"]) > 1e-6 * depth:
         raise CaseError(f"initial_wave.depth_m: {d['depth_m']:g} m is not the depth of the water box under the crest "
                         f"({depth:g} m); give depth_m = {depth:g}")
-    return InitialWave(d["height_m"], d["depth_m"], d["crest_x_m"], d["direction"], d["theory"], box[3])
+    return InitialWave(d["height_m"], d["depth_m"], d["crest_x_m"], d["direction"], d["theory"], box[3], box)
 
 
 def _check_geometry(case: Case) -> None:

@@ -109,8 +109,7 @@ def estimate_particles(case):
     if wave is not None:  # the crest above the still level (isph_mpi.wave)
         from .wave import estimate_crest_particles
 
-        box = max((w for w in case.water if w.box_m[0] <= wave.crest_x_m <= w.box_m[1]), key=lambda w: w.box_m[3])
-        n_fluid += estimate_crest_particles(wave, box.box_m, dx)
+        n_fluid += estimate_crest_particles(wave, dx)
     n_boundary = 0.0
     for wall in case.walls:
         for a, b in zip(wall.points_m, wall.points_m[1:]):

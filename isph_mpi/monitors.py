@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from .physics.indicator import fluid_indicator
+from .physics.indicator import column_top, fluid_indicator
 
 
 class Monitors:
@@ -185,19 +185,7 @@ class Monitors:
                 continue
             pts = np.column_stack([np.full(len(ys), g.x_m), ys])
             c = fluid_indicator(pts, x_all, m_all, k_all, len(x_all), sim.h, sim.kernel, sim.rho0)
-            wet = np.flatnonzero(c >= 0.5)
-            if len(wet) == 0:
-                out[k] = np.nan
-                continue
-            # the top of the water column standing on the bed: the first drop through 1/2 above
-            # the lowest wet point (spray and droplets above it do not count)
-            dry_above = np.flatnonzero(c[wet[0]:] < 0.5)
-            top = wet[0] + (dry_above[0] - 1 if len(dry_above) else len(c) - 1 - wet[0])
-            if top + 1 < len(ys):  # interpolate the crossing of 1/2
-                c0, c1 = c[top], c[top + 1]
-                out[k] = ys[top] + step * (c0 - 0.5) / (c0 - c1)
-            else:
-                out[k] = ys[top]
+            out[k] = column_top(c, ys, step)
         res = np.empty_like(out)
         self.comm.Allreduce(np.nan_to_num(out, nan=-1e30, neginf=-np.inf), res, op=MPI.MAX)
         return np.where(res < -1e29, np.nan, res)

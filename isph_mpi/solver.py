@@ -127,8 +127,7 @@ def generate_particles(case):
     if wave is not None:  # the crest above the still level, on the lattice of the water box under it
         from .wave import crest_particles
 
-        box = max((w for w in case.water if w.box_m[0] <= wave.crest_x_m <= w.box_m[1]), key=lambda w: w.box_m[3])
-        fluid = np.concatenate([fluid, crest_particles(wave, box.box_m, case.walls, dx, wave.still_level_m)])
+        fluid = np.concatenate([fluid, crest_particles(wave, case.walls, dx)])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     parts = [fluid, walls] + slide_pts
     x = np.concatenate(parts)
@@ -223,7 +222,7 @@ class Simulation:
                 fl = kind == FLUID
                 top = wave.still_level_m + elevation(wave, x[fl, 0])
                 p0[fl] = np.maximum(p0[fl], self.rho0 * gmag * (top - x[fl, 1]))
-                v0[fl] = velocity(wave, x[fl], wave.still_level_m, gmag)
+                v0[fl] = velocity(wave, x[fl], gmag)
             mine = owner_of(cuts, x[:, 0]) == self.rank
             n_l = int(mine.sum())
             z2 = np.zeros((n_l, 2))

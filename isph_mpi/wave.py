@@ -58,10 +58,10 @@ def elevation(wave, x, t=0.0, g=9.81):
     return wave.height_m / np.cosh(gamma(wave) * (x - xc) / wave.depth_m) ** 2
 
 
-def velocity(wave, points, still_level, g):
+def velocity(wave, points, g):
     """Velocity (m/s, shape (n, 2)) of the fluid at ``points`` at t = 0 (module docstring)."""
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    x, y = points[:, 0], points[:, 1] - still_level
+    x, y = points[:, 0], points[:, 1] - wave.still_level_m
     d = wave.depth_m
     eta = elevation(wave, x)
     v = np.zeros_like(points)
@@ -79,13 +79,14 @@ def velocity(wave, points, still_level, g):
     return v
 
 
-def crest_particles(wave, water_box, walls, dx, still_level):
+def crest_particles(wave, walls, dx):
     """Lattice points above the still level under ``eta(x)`` (module docstring), on the fluid
     side of the walls (at least dx/2 from them, as the still water's lattice), over the x range
-    of ``water_box`` and on its columns."""
+    of the water box under the crest and on its columns."""
     from . import geometry
 
-    x0, x1, _, y1 = water_box
+    x0, x1 = wave.water_box_m[:2]
+    still_level = wave.still_level_m
     nx = int(math.floor((x1 - x0) / dx + 1e-9))
     xs = x0 + (np.arange(nx) + 0.5) * dx
     eta = elevation(wave, xs)
@@ -98,9 +99,9 @@ def crest_particles(wave, water_box, walls, dx, still_level):
     return p[geometry.signed_wall_distance(p, walls) >= 0.5 * dx - 1e-6 * dx]
 
 
-def estimate_crest_particles(wave, water_box, dx):
+def estimate_crest_particles(wave, dx):
     """About how many particles :func:`crest_particles` makes (the memory check's estimate)."""
-    x0, x1, _, _ = water_box
+    x0, x1 = wave.water_box_m[:2]
     nx = int(math.floor((x1 - x0) / dx + 1e-9))
     if nx > 100_000:  # a spacing far finer than any run: the area over dx^2
         xs = np.linspace(x0, x1, 100_001)

@@ -41,7 +41,7 @@ import numpy as np
 
 from common import DATA, load_summary, pyplot, snapshots
 from isph_mpi import wave as solitary
-from isph_mpi.analysis import best_shift, read_series, rms
+from isph_mpi.analysis import best_shift, read_series, rms, running_median
 from isph_mpi.case import parse_case
 
 BP04 = DATA / "nthmp_bp04_solitary_wave_simple_beach_lab"
@@ -110,7 +110,7 @@ def indicator_surface(x, kind, ax, xb_points):
     indicator first drops through 1/2 (sampled every dx/4, interpolated); spray above the water
     column does not count; a line with no wet point (the dry beach, a film thinner than about
     dx/2) reads the bed."""
-    from isph_mpi.physics.indicator import fluid_indicator
+    from isph_mpi.physics.indicator import column_top, fluid_indicator
     from isph_mpi.physics.kernels import KERNEL_IDS, lattice_kernel_sum
 
     c = ax.case
@@ -126,16 +126,8 @@ def indicator_surface(x, kind, ax, xb_points):
     grid = np.stack([np.repeat(x_case, len(ys)), np.tile(ys + ax.wave.still_level_m, len(x_case))], axis=1)
     ind = fluid_indicator(np.ascontiguousarray(grid), pts_all, m, kind, len(pts_all), h, kern,
                           c.density_kg_m3).reshape(len(x_case), len(ys))
-    eta = bed.copy()
-    for i, col in enumerate(ind):
-        wet = np.flatnonzero(col >= 0.5)
-        if len(wet) == 0:
-            continue
-        dry = np.flatnonzero(col[wet[0]:] < 0.5)
-        top = wet[0] + (dry[0] - 1 if len(dry) else len(col) - 1 - wet[0])
-        y = ys[top] + (step * (col[top] - 0.5) / (col[top] - col[top + 1]) if top + 1 < len(ys) else 0.0)
-        eta[i] = max(y, bed[i])
-    return eta
+    top = np.array([column_top(col, ys, step) for col in ind])
+    return np.where(np.isfinite(top), np.maximum(top, bed), bed)
 
 
 def compare_profiles(out, ax, data_dir=BP04):
@@ -170,8 +162,7 @@ def compare_runup(out, ax):
     zero = float(np.nanmedian(R[t <= 5 * ax.T]))  # the still water's reading, before the wave is near
     R = R - zero
     ok = np.isfinite(R)
-    med = np.array([np.median(R[max(0, i - 2):i + 3][ok[max(0, i - 2):i + 3]]) if ok[i] else np.nan
-                    for i in range(len(R))])
+    med = running_median(R)
     k = int(np.nanargmax(np.where(np.isfinite(med), med, -np.inf)))
     k_raw = int(np.nanargmax(np.where(ok, R, -np.inf)))
     return {"max_R_d": float(med[k] / ax.d), "t_of_max_over_T": float(t[k] / ax.T),

@@ -184,3 +184,12 @@ def test_compare_gauge_delayed_model():
     assert s == pytest.approx(tau, abs=1e-9) and err < 1e-3
     s, _ = best_shift(td, _pulses(td), tm, _pulses(tm, -0.1), (-1.0, 3.0))
     assert s == pytest.approx(-0.1, abs=1e-9)  # early: a negative shift
+
+
+def test_running_median_drops_a_spike_and_keeps_gaps():
+    from isph_mpi.analysis import running_median
+
+    y = np.array([0.0, 1.0, 2.0, 30.0, 4.0, 5.0, np.nan, 7.0])
+    r = running_median(y)
+    assert r[3] == 4.0 and r[1] == 1.5 and np.isnan(r[6])  # r[1]: the median of 0, 1, 2, 30
+    assert r[7] == 6.0  # the median of 5 and 7 (the NaN skipped)

@@ -31,7 +31,7 @@ def test_initial_wave_holds_the_solitary_wave():
     exact = 2 * H * D / solitary.gamma(w)
     print(f"wave volume {volume:.5f} m2 against {exact:.5f} m2")
     assert volume == pytest.approx(exact, rel=0.05)  # measured -2.4 %: the tails below dx/2 are left out
-    v = solitary.velocity(w, fl, 0.0, 9.81)
+    v = solitary.velocity(w, fl, 9.81)
     cel = math.sqrt(9.81 * (D + H))
     assert -v[:, 0].min() == pytest.approx(cel * H / (D + H), rel=0.01)
     assert v[:, 0].max() <= 0.0

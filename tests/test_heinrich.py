@@ -9,7 +9,7 @@ from mpi4py import MPI
 
 from helpers import case, gauge_series, run_to
 from isph_mpi import geometry
-from isph_mpi.analysis import first_crest_above
+from isph_mpi.analysis import first_crest_above, running_median
 from isph_mpi.monitors import Monitors
 from isph_mpi.solver import FLUID, Simulation
 
@@ -127,9 +127,7 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     assert abs(sim.volume_change) < 0.003, f"fluid volume changed by {100 * sim.volume_change:.2f} %"
     t, r = sim.runup_series[:, 0], sim.runup_series[:, 1]
     ok = np.isfinite(r)
-    # a running median over 0.05 s drops the one-sample spikes of a film or a drop on the beach
-    r = np.array([np.median(r[max(0, i - 2):i + 3][ok[max(0, i - 2):i + 3]]) if ok[i] else np.nan
-                  for i in range(len(r))])
+    r = running_median(r)  # over 0.05 s: drops the one-sample spikes of a film or a drop on the beach
     k = int(np.argmax(np.where(ok, r, -np.inf)))
     print(f"largest run-up {r[k]:.3f} m at {t[k]:.2f} s; at 3 s {r[ok][-1]:.3f} m")
     assert abs(r[k] - 0.12) < 0.03 and 1.8 < t[k] < 2.2

@@ -49,3 +49,18 @@ def shepard_average(points, x, values, kind, h, kernel):
                           ptr, idx, h, kernel)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(sw[:, None] > 0.0, swv / sw[:, None], np.nan)
+
+
+def column_top(c, ys, step):
+    """The top of the water column standing on the bed, from the indicator ``c`` sampled up a
+    vertical line at the heights ``ys``, ``step`` apart: the first drop through 1/2 above the
+    lowest wet point (spray and drops above it do not count), the crossing interpolated
+    linearly; NaN where no point is wet. The gauges' reading (:mod:`isph_mpi.monitors`)."""
+    wet = np.flatnonzero(c >= 0.5)
+    if len(wet) == 0:
+        return np.nan
+    dry_above = np.flatnonzero(c[wet[0]:] < 0.5)
+    top = wet[0] + (dry_above[0] - 1 if len(dry_above) else len(c) - 1 - wet[0])
+    if top + 1 < len(ys):
+        return float(ys[top] + step * (c[top] - 0.5) / (c[top] - c[top + 1]))
+    return float(ys[top])
