@@ -30,7 +30,7 @@ from . import geometry
 from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate, owner_of
 from .physics.density import density_geometry, density_split, near_free_surface, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
-from .physics.neighbours import build_neighbour_lists
+from .physics.neighbours import build_pairs
 from .physics.no_penetration import remove_wall_approach
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
@@ -191,6 +191,7 @@ class Simulation:
         self.slides = [SlideMotion(sl, self.g) for sl in case.slides]
         self.slide_force = [(0.0, 0.0) for _ in case.slides]
         self.n_fluid = self.n_boundary = 0
+        self._pairs_hint = 0  # the last neighbour list's size (+5 %), to size the next one
 
     # ---------------------------------------------------------------------------------------
     def initialise(self):
@@ -386,11 +387,11 @@ class Simulation:
         s.nw_all = np.concatenate([o.nw, hnw])
         s.n_all = len(s.x_all)
         with T("neighbours"):
-            ptr, idx = build_neighbour_lists(s.x_all, n, s.n_all, self.radius)
+            ptr, idx, s.pw, s.pf = build_pairs(s.x_all, n, s.n_all, self.h, self.kernel, self._pairs_hint)
         with T("density"):
             # wall part of the density at r^n: the predictor's own displacement of particle i
             # towards a wall is answered by the wall rows of the PPE, not by the density source
-            rho_fluid_n, s.rho_wall_n = density_split(s.x_all, s.m_all, s.kind_all, ptr, idx, n, self.h, self.kernel)
+            rho_fluid_n, s.rho_wall_n = density_split(s.m_all, s.kind_all, ptr, idx, n, s.pw)
             s.rho_n = rho_fluid_n + s.rho_wall_n
         # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
         # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
@@ -407,8 +408,7 @@ class Simulation:
             with T("predictor"):
                 # uncorrected gradient at r^n (the correction matrices exist at r* only)
                 no_correction = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
-                grad_u_n = velocity_gradient(s.x_all, s.v_all, s.m_all, s.rho_c, no_correction, s.ptr, s.idx, n,
-                                             self.h, self.kernel)
+                grad_u_n = velocity_gradient(s.x_all, s.v_all, s.m_all, s.rho_c, no_correction, s.ptr, s.idx, n, s.pf)
                 nu_t = eddy_viscosity(grad_u_n, o.kind, c.smagorinsky_coefficient * self.dx)
             with T("communication"):
                 (hnu,) = s.halo.exchange([nu_t])
@@ -417,7 +417,7 @@ class Simulation:
         with T("predictor"):
             if self.nu > 0 or c.turbulence == "sps" or c.artificial_viscosity > 0:
                 visc = viscous_acceleration(s.x_all, s.v_all, s.m_all, s.rho_all, s.kind_all, s.ptr, s.idx, n,
-                                            self.h, self.kernel, self.nu, nu_t_all, c.artificial_viscosity,
+                                            s.pf, self.h, self.nu, nu_t_all, c.artificial_viscosity,
                                             10.0 * 0.5 * self.fast_speed, self.rho0)
             else:
                 visc = np.zeros((n, 2))
@@ -439,10 +439,12 @@ class Simulation:
         s.xs_all = np.concatenate([s.x_star, hxs])
         s.vs_all = np.concatenate([s.v_star, hvs])
         with T("neighbours"):
-            s.ptr, s.idx = build_neighbour_lists(s.xs_all, n, s.n_all, self.radius)
+            s.ptr = s.idx = s.pw = s.pf = None  # the lists at r^n are done with
+            s.ptr, s.idx, s.pw, s.pf = build_pairs(s.xs_all, n, s.n_all, self.h, self.kernel, self._pairs_hint)
+            self._pairs_hint = int(1.05 * len(s.idx)) + 64
         with T("density"):
             rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight = density_geometry(
-                s.xs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, self.h, self.kernel, rho0, c.free_surface_threshold,
+                s.xs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, s.pw, s.pf, rho0, c.free_surface_threshold,
                 c.surface_transition)
             s.rho = rho_fluid_star + s.rho_wall_n
             s.rho[~s.fluid] = rho0
@@ -488,14 +490,13 @@ class Simulation:
         o, c, T = self.owned, self.case, self.timers
         n, dt, rho0 = o.n_local, s.dt, self.rho0
         with T("ppe_assembly"):
-            div_u = velocity_divergence(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n, self.h,
-                                        self.kernel) if c.ppe_source != "density_invariant" else np.zeros(n)
+            div_u = velocity_divergence(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n,
+                                        s.pf) if c.ppe_source != "density_invariant" else np.zeros(n)
             neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
             indptr, cols, vals, rhs = assemble_ppe(
                 s.xs_all, s.m_all, s.rho_c, s.kind_all, s.fs_all, s.col_all, s.p_surf_all, neg_src, s.g_minus_a,
-                s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, self.h, self.kernel,
-                rho0)
+                s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, s.pf, self.h, rho0)
         with T("ppe_solve"):
             p_fluid, its, reason = self.solver.solve(s.n_rows, indptr, cols, vals, rhs, o.p[s.fluid],
                                                      same_ordering=not reordered)
@@ -521,14 +522,14 @@ class Simulation:
         s.p_all = np.concatenate([s.p, hp])
         with T("corrector"):
             gp = pressure_gradient(s.xs_all, s.m_all, s.rho_c, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all,
-                                   dt, s.L, s.ptr, s.idx, n, self.h, self.kernel, rho0,
+                                   dt, s.L, s.ptr, s.idx, n, s.pf, rho0,
                                    GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx)
             s.v_new = s.v_star.copy()
             s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
             s.x_new = o.x.copy()
             s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
             s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
-                                    n, self.h, self.kernel, rho0)
+                                    n, s.pw, rho0)
             for sel, _, _ in s.slide_moves:
                 s.x_new[sel] = s.x_star[sel]
                 s.v_new[sel] = s.v_star[sel]
@@ -547,10 +548,9 @@ class Simulation:
         n = self.owned.n_local
         with self.timers("shifting"):
             dr = shifting_displacement(s.xs_all, s.v_new, s.m_all, s.kind_all, s.near_surface, s.normal, s.ptr, s.idx,
-                                       n, self.h, self.kernel, self.rho0, self.dx, s.dt, c.shifting_coefficient,
+                                       n, s.pw, s.pf, self.h, self.kernel, self.rho0, self.dx, s.dt, c.shifting_coefficient,
                                        c.shifting_max_fraction)
-            grad_u = velocity_gradient(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.L, s.ptr, s.idx, n, self.h,
-                                       self.kernel)
+            grad_u = velocity_gradient(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.L, s.ptr, s.idx, n, s.pf)
             s.x_new += dr
             s.v_new += np.einsum("iab,ib->ia", grad_u, dr)
 

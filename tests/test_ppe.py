@@ -4,7 +4,7 @@ from mpi4py import MPI
 
 from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of
 from isph_mpi.physics.kernels import CUBIC_SPLINE, dw, lattice_kernel_sum
-from isph_mpi.physics.neighbours import build_neighbour_lists
+from isph_mpi.physics.neighbours import build_neighbour_lists, build_pairs
 from isph_mpi.physics.ppe import assemble_ppe
 
 RHO0 = 1000.0
@@ -19,8 +19,8 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
     return assemble_ppe(x, np.full(n, m), np.full(n, RHO0), kind, fs, col, p_surf,
                         neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
                         np.zeros((n, 2)) if normal is None else normal, dt,
-                        np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n, h,
-                        CUBIC_SPLINE, RHO0)
+                        np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n,
+                        build_pairs(x, n, n, h, CUBIC_SPLINE, 0)[3], h, RHO0)
 
 
 def test_three_particle_matrix_by_hand():
@@ -111,7 +111,7 @@ def test_manufactured_solution_distributed(comm):
     indptr, cols, vals, rhs = assemble_ppe(
         x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
         np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
-        np.ones(n), ptr, idx, n, h, CUBIC_SPLINE, RHO0)
+        np.ones(n), ptr, idx, n, build_pairs(x_all, n, n_all, h, CUBIC_SPLINE, 0)[3], h, RHO0)
     solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
     p, its, reason = solver.solve(n, indptr, cols, vals, rhs, np.zeros(n))
     assert reason > 0

@@ -16,7 +16,6 @@ Volumes use the reference density, ``V_j = m_j / rho0``, so that one pass gives 
 import numba as nb
 import numpy as np
 
-from .kernels import dw, w
 
 # div r below which a fluid particle is a free-surface particle whatever the scan cone says: a
 # flat surface's top row reads 1.28 (h = 1.3 dx), a thin sheet or a drop less
@@ -24,7 +23,7 @@ DIV_R_SURE = 1.2
 
 
 @nb.njit(cache=True)
-def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_threshold, transition):
+def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_threshold, transition):
     """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2), weight (n,)``
     for owned particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the
     wall part is taken at r^n by the caller, see :func:`density_split`).
@@ -35,6 +34,9 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
     ``(1 - cos(pi (div r - fs_threshold) / transition)) / 2``, which the PPE uses to blend the
     row towards the surface pressure (:func:`isph_mpi.physics.ppe.assemble_ppe`), so that a
     particle's pressure does not jump when it crosses the threshold. ``transition = 0``: none.
+
+    ``pw``, ``pf``: the pair kernels of the lists (:func:`isph_mpi.physics.kernels.pair_kernels`),
+    as in every pair loop here.
     """
     weight = np.ones(n_local)
     rho = np.empty(n_local)
@@ -57,17 +59,15 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
             j = nbr_idx[k]
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
             if kind[j] == 0:
-                s += m[j] * w(r_ij, h, kernel)
+                s += m[j] * pw[k]
                 n_fluid += 1
             else:
                 n_bound += 1
-            if j == i or r_ij == 0.0:
+            if j == i:
                 continue
-            v_j = m[j] / rho0
-            f = v_j * dw(r_ij, h, kernel) / r_ij  # grad_i W_ij = f/V_j * x_ij
-            d -= f * r_ij * r_ij
+            f = m[j] / rho0 * pf[k]  # grad_i W_ij = f/V_j * x_ij
+            d -= f * (x_ij * x_ij + y_ij * y_ij)
             gx += f * x_ij
             gy += f * y_ij
             # (grad W)_a (x_j - x_i)_b
@@ -126,16 +126,14 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel, rho0, fs_
 
 
 @nb.njit(cache=True)
-def density_split(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel):
+def density_split(m, kind, nbr_ptr, nbr_idx, n_local, pw):
     """Fluid and boundary parts of the density sum, ``(sum over fluid j, sum over wall/slide j)``."""
     rho_f = np.zeros(n_local)
     rho_b = np.zeros(n_local)
     for i in range(n_local):
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            x_ij = x[i, 0] - x[j, 0]
-            y_ij = x[i, 1] - x[j, 1]
-            wij = m[j] * w(np.sqrt(x_ij * x_ij + y_ij * y_ij), h, kernel)
+            wij = m[j] * pw[k]
             if kind[j] == 0:
                 rho_f[i] += wij
             else:
@@ -144,7 +142,7 @@ def density_split(x, m, kind, nbr_ptr, nbr_idx, n_local, h, kernel):
 
 
 @nb.njit(cache=True)
-def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kernel):
+def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf):
     """``div u_i = (1/rho_i) sum_j m_j (u_j - u_i) . grad_i W_ij`` over fluid ``j`` (Monaghan 1992).
 
     Wall and slide neighbours are left out: their effect on the pressure is imposed by the
@@ -160,10 +158,7 @@ def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kernel
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
-            if r_ij == 0.0:
-                continue
-            f = m[j] * dw(r_ij, h, kernel) / r_ij
+            f = m[j] * pf[k]
             s += f * ((v[j, 0] - v[i, 0]) * x_ij + (v[j, 1] - v[i, 1]) * y_ij)
         out[i] = s / rho[i]
     return out

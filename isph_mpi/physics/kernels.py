@@ -26,21 +26,15 @@ KERNEL_IDS = {"cubic_spline": CUBIC_SPLINE, "wendland_c2": WENDLAND_C2}
 
 @nb.njit(cache=True, inline="always")
 def w(r, h, kernel):
-    """Kernel value W(r, h) in 1/m^2."""
+    """Kernel value W(r, h) in 1/m^2 (written without branches on q: the pair loops run faster
+    when the CPU need not guess which piece of the spline a pair falls in)."""
     q = r / h
     if kernel == CUBIC_SPLINE:
-        sigma = 10.0 / (7.0 * math.pi * h * h)
-        if q < 1.0:
-            return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-        if q < 2.0:
-            t = 2.0 - q
-            return sigma * 0.25 * t * t * t
-        return 0.0
-    sigma = 7.0 / (4.0 * math.pi * h * h)
-    if q < 2.0:
-        t = 1.0 - 0.5 * q
-        return sigma * t * t * t * t * (2.0 * q + 1.0)
-    return 0.0
+        t2 = max(2.0 - q, 0.0)
+        t1 = max(1.0 - q, 0.0)
+        return 2.5 / (7.0 * math.pi * h * h) * (t2 * t2 * t2 - 4.0 * t1 * t1 * t1)
+    t = max(1.0 - 0.5 * q, 0.0)
+    return 7.0 / (4.0 * math.pi * h * h) * t * t * t * t * (2.0 * q + 1.0)
 
 
 @nb.njit(cache=True, inline="always")
@@ -48,18 +42,11 @@ def dw(r, h, kernel):
     """Radial derivative dW/dr in 1/m^3 (<= 0)."""
     q = r / h
     if kernel == CUBIC_SPLINE:
-        sigma = 10.0 / (7.0 * math.pi * h * h * h)
-        if q < 1.0:
-            return sigma * (-3.0 * q + 2.25 * q * q)
-        if q < 2.0:
-            t = 2.0 - q
-            return -sigma * 0.75 * t * t
-        return 0.0
-    sigma = 7.0 / (4.0 * math.pi * h * h * h)
-    if q < 2.0:
-        t = 1.0 - 0.5 * q
-        return -5.0 * sigma * q * t * t * t
-    return 0.0
+        t2 = max(2.0 - q, 0.0)
+        t1 = max(1.0 - q, 0.0)
+        return -7.5 / (7.0 * math.pi * h * h * h) * (t2 * t2 - 4.0 * t1 * t1)
+    t = max(1.0 - 0.5 * q, 0.0)
+    return -35.0 / (4.0 * math.pi * h * h * h) * q * t * t * t
 
 
 def lattice_kernel_sum(dx, h, kernel):

@@ -9,6 +9,8 @@ so that every neighbour lies in the 3 x 3 block of cells around a particle.
 import numba as nb
 import numpy as np
 
+from .kernels import dw, w
+
 
 @nb.njit(cache=True)
 def _bin(x, n_all, radius):
@@ -43,7 +45,7 @@ def _bin(x, n_all, radius):
 
 
 @nb.njit(cache=True)
-def build_neighbour_lists(x, n_query, n_all, radius):
+def build_neighbour_lists(x, n_query, n_all, radius, size_hint=0):
     """CSR neighbour lists of the first ``n_query`` points among the first ``n_all``.
 
     Parameters
@@ -51,57 +53,103 @@ def build_neighbour_lists(x, n_query, n_all, radius):
     x : (n, 2) float64 array, positions in m.
     n_query, n_all : int, number of query points and of candidate points.
     radius : float, search radius in m (2h for the kernels here).
+    size_hint : int, the expected number of pairs (the last step's), to size the arrays once.
 
     Returns
     -------
     nbr_ptr : (n_query + 1,) int64
     nbr_idx : (nbr_ptr[-1],) int32, sorted by cell then index within each row.
     """
-    return query_neighbour_lists(x[:n_query], x, n_all, radius)
+    return query_neighbour_lists(x[:n_query], x, n_all, radius, size_hint)
 
 
 @nb.njit(cache=True)
-def query_neighbour_lists(points, x, n_all, radius):
+def build_pairs(x, n_query, n_all, h, kernel, size_hint):
+    """The step's neighbour lists within ``2h`` (as :func:`build_neighbour_lists`) and the
+    kernel value ``pw = W_ij`` and ``pf = F_ij = (dW/dr)/r_ij`` of every pair
+    (``grad_i W_ij = F_ij x_ij``; ``F = 0`` for ``j = i``). Returns ``ptr, idx, pw, pf``.
+
+    Every pair loop of the step (density, PPE, gradients, shifting, viscosity) reads ``pw`` and
+    ``pf`` instead of evaluating the kernel: no square root and no kernel in those loops. On a
+    12k-particle lattice a velocity-divergence pass takes 0.95 ms so against 2.3 ms, and this
+    pass 1.9 ms. (Evaluating the kernels inside the search, as each pair is found, took 4 ms
+    more than the two passes.) Memory: 16 bytes per pair, about 350 bytes per particle at
+    h = 1.3 dx.
+    """
+    ptr, idx = query_neighbour_lists(x[:n_query], x, n_all, 2.0 * h, size_hint)
+    pw = np.empty(len(idx))
+    pf = np.empty(len(idx))
+    for i in range(n_query):
+        for a in range(ptr[i], ptr[i + 1]):
+            j = idx[a]
+            x_ij = x[i, 0] - x[j, 0]
+            y_ij = x[i, 1] - x[j, 1]
+            r = np.sqrt(x_ij * x_ij + y_ij * y_ij)
+            pw[a] = w(r, h, kernel)
+            pf[a] = dw(r, h, kernel) / r if r > 0.0 else 0.0
+    return ptr, idx, pw, pf
+
+
+@nb.njit(cache=True)
+def query_neighbour_lists(points, x, n_all, radius, size_hint=0):
     """CSR lists of the particles among the first ``n_all`` of ``x`` within ``radius`` of each of
     ``points`` (sample points for gauges, the fluid-area raster, slide faces). Only the particles
-    are binned; points outside their bounding box see the cells they overlap."""
+    are binned; points outside their bounding box see the cells they overlap.
+
+    One sweep: the index array is sized from ``size_hint`` (or 24 per point), grows by half
+    when a point's candidates might not fit, and is trimmed at the end."""
     n_q = len(points)
     ptr = np.zeros(n_q + 1, dtype=np.int64)
+    cap = max(size_hint, 24 * n_q + 64)
+    idx = np.empty(cap, dtype=np.int32)
     if n_all == 0 or n_q == 0:
-        return ptr, np.empty(0, dtype=np.int32)
+        return ptr, idx[:0]
     cell, start, order, nx, ny = _bin(x, n_all, radius)
     xmin = x[0, 0]
     ymin = x[0, 1]
     for i in range(n_all):
         xmin = min(xmin, x[i, 0])
         ymin = min(ymin, x[i, 1])
-    r2max = radius * radius
-    for sweep in range(2):
-        if sweep == 1:
-            for q in range(n_q):
-                ptr[q + 1] += ptr[q]
-        idx = np.empty(ptr[n_q] if sweep == 1 else 0, dtype=np.int32)
-        for q in range(n_q):
-            cx = int(np.floor((points[q, 0] - xmin) / radius))
-            cy = int(np.floor((points[q, 1] - ymin) / radius))
-            k = ptr[q]
-            n_i = 0
-            for ix in range(max(cx - 1, 0), min(cx + 2, nx)):
-                for iy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    cc = ix * ny + iy
-                    for s_ in range(start[cc], start[cc + 1]):
-                        j = order[s_]
-                        dx = points[q, 0] - x[j, 0]
-                        dy = points[q, 1] - x[j, 1]
-                        if dx * dx + dy * dy < r2max:
-                            if sweep == 1:
-                                idx[k + n_i] = j
-                            n_i += 1
-            if sweep == 0:
-                ptr[q + 1] = n_i
-        if sweep == 1:
-            return ptr, idx
-    return ptr, np.empty(0, dtype=np.int32)
+    k = 0
+    for q in range(n_q):
+        cx = int(np.floor((points[q, 0] - xmin) / radius))
+        cy = int(np.floor((points[q, 1] - ymin) / radius))
+        x0, x1 = max(cx - 1, 0), min(cx + 2, nx)
+        y0, y1 = max(cy - 1, 0), min(cy + 2, ny)
+        most = 0  # the candidates in the 3 x 3 cells: room enough for this point's pairs
+        for ix in range(x0, x1):
+            if y1 > y0:
+                most += start[ix * ny + y1] - start[ix * ny + y0]
+        if k + most > cap:
+            cap = max(cap + cap // 2, k + most)
+            idx = _grown(idx, cap)
+        k = _fill(points, q, x, start, order, x0, x1, y0, y1, ny, radius * radius, idx, k)
+        ptr[q + 1] = k
+    if k < 0.9 * cap:  # trim: a view would keep the whole buffer alive
+        return ptr, idx[:k].copy()
+    return ptr, idx[:k]
+
+
+@nb.njit(cache=True)
+def _fill(points, q, x, start, order, x0, x1, y0, y1, ny, r2max, idx, k):
+    """Append the neighbours of point ``q`` from cells ``[x0, x1) x [y0, y1)`` at ``k``
+    (the cells of one column are contiguous in ``order``)."""
+    for ix in range(x0, x1):
+        for s_ in range(start[ix * ny + y0], start[ix * ny + y1] if y1 > y0 else 0):
+            j = order[s_]
+            dx = points[q, 0] - x[j, 0]
+            dy = points[q, 1] - x[j, 1]
+            if dx * dx + dy * dy < r2max:
+                idx[k] = j
+                k += 1
+    return k
+
+
+@nb.njit(cache=True)
+def _grown(a, cap):
+    out = np.empty(cap, dtype=a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 def brute_force_neighbours(x, n_query, n_all, radius):

@@ -59,7 +59,6 @@ Sources (``-S_i``)
 import numba as nb
 import numpy as np
 
-from .kernels import dw, w
 
 SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
 
@@ -119,7 +118,7 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt):
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -142,6 +141,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
         ``k p_surface_i`` on its right-hand side, which pulls its pressure towards the surface
         pressure: the Skillen et al. (2013) transition, applied as a diagonal term rather than
         by scaling the row, so that the matrix stays symmetric positive definite.
+    pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.kernels.pair_kernels`).
 
     Returns
     -------
@@ -184,9 +184,8 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             r2_ij = x_ij * x_ij + y_ij * y_ij
-            r_ij = np.sqrt(r2_ij)
             rr = rho[i] + rho[j]
-            b = -m[j] * 8.0 * r_ij * dw(r_ij, h, kernel) / (rr * rr * (r2_ij + eta2))
+            b = -m[j] * 8.0 * r2_ij * pf[k] / (rr * rr * (r2_ij + eta2))
             if b == 0.0:
                 continue
             mx += b * x_ij
@@ -227,7 +226,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
 
 @nb.njit(cache=True)
-def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, h, kernel, rho0):
+def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0):
     """Pressure of owned boundary particles: the Shepard average over fluid neighbours of the
     pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction); fluid entries are
     returned unchanged."""
@@ -243,7 +242,7 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            wij = w(np.sqrt(x_ij * x_ij + y_ij * y_ij), h, kernel)
+            wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
             s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt), 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0

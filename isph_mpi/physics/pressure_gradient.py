@@ -69,14 +69,13 @@ particles above 8.9 m/s at 0.80 s; its EDAC scheme 12.7 m/s and 99.
 import numba as nb
 import numpy as np
 
-from .kernels import dw
 from .ppe import neumann_dp
 
 GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1, "contact": 2}
 
 
 @nb.njit(cache=True)
-def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, h, kernel,
+def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, pf,
                       rho0, form, contact_rows, dx):
     """Pressure gradient (Pa/m) at the first ``n_local`` particles.
 
@@ -99,15 +98,15 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
-            if r_ij == 0.0:
+            r2_ij = x_ij * x_ij + y_ij * y_ij
+            if r2_ij == 0.0:
                 continue
-            f = dw(r_ij, h, kernel) / r_ij
+            f = pf[k]
             p_j = p[j]
             if kind[j] != 0:
                 p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt)
-            if contact and r_ij < dx and p[i] + p_j > 0.0:
-                cc = min(1.0, 4.0 * (dx - r_ij) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
+            if contact and r2_ij < dx * dx and p[i] + p_j > 0.0:
+                cc = min(1.0, 4.0 * (dx - np.sqrt(r2_ij)) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
                 cx += cc * x_ij
                 cy += cc * y_ij
             if form != 1:
@@ -126,7 +125,7 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
 
 
 @nb.njit(cache=True)
-def velocity_gradient(x, v, m, rho, L, nbr_ptr, nbr_idx, n_local, h, kernel):
+def velocity_gradient(x, v, m, rho, L, nbr_ptr, nbr_idx, n_local, pf):
     """Corrected velocity gradient ``G[i, a, b] = d u_a / d x_b`` at owned particles."""
     out = np.zeros((n_local, 2, 2))
     for i in range(n_local):
@@ -140,10 +139,7 @@ def velocity_gradient(x, v, m, rho, L, nbr_ptr, nbr_idx, n_local, h, kernel):
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
-            if r_ij == 0.0:
-                continue
-            f = m[j] / rho[j] * dw(r_ij, h, kernel) / r_ij
+            f = m[j] / rho[j] * pf[k]
             du = v[j, 0] - v[i, 0]
             dv = v[j, 1] - v[i, 1]
             g00 += du * f * x_ij

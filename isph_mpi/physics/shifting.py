@@ -11,11 +11,11 @@ Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr
 import numba as nb
 import numpy as np
 
-from .kernels import dw, w
+from .kernels import w
 
 
 @nb.njit(cache=True)
-def shifting_displacement(x, v, m, kind, near_surface, normal, nbr_ptr, nbr_idx, n_local, h, kernel,
+def shifting_displacement(x, v, m, kind, near_surface, normal, nbr_ptr, nbr_idx, n_local, pw, pf, h, kernel,
                           rho0, dx, dt, coefficient, max_shift):
     """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``near_surface``
     (owned, bool) is :func:`isph_mpi.physics.density.near_free_surface`."""
@@ -32,11 +32,8 @@ def shifting_displacement(x, v, m, kind, near_surface, normal, nbr_ptr, nbr_idx,
                 continue
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
-            r_ij = np.sqrt(x_ij * x_ij + y_ij * y_ij)
-            if r_ij == 0.0:
-                continue
-            ratio = w(r_ij, h, kernel) / w_dx
-            f = m[j] / rho0 * (1.0 + 0.2 * ratio ** 4) * dw(r_ij, h, kernel) / r_ij
+            ratio = pw[k] / w_dx
+            f = m[j] / rho0 * (1.0 + 0.2 * ratio ** 4) * pf[k]
             gx += f * x_ij
             gy += f * y_ij
         speed = np.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2)

@@ -13,11 +13,10 @@ Sakai (2001) and Lo & Shao (2002) in its eddy-viscosity form, ``nu_t,i = (C_s dx
 import numba as nb
 import numpy as np
 
-from .kernels import dw
 
 
 @nb.njit(cache=True)
-def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kernel, nu, nu_t, alpha=0.0, c0=0.0,
+def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf, h, nu, nu_t, alpha=0.0, c0=0.0,
                          rho0=1000.0):
     """Viscous acceleration (m/s^2) of the first ``n_local`` particles, zero for non-fluid.
     ``nu_t`` (owned + halo) is the eddy viscosity, zeros for a laminar run.
@@ -47,19 +46,18 @@ def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, h, kerne
             x_ij = x[i, 0] - x[j, 0]
             y_ij = x[i, 1] - x[j, 1]
             r2_ij = x_ij * x_ij + y_ij * y_ij
-            r_ij = np.sqrt(r2_ij)
-            dw_ij = dw(r_ij, h, kernel)
+            f_ij = pf[k]  # (dW/dr) / r
             ux_ij = v[i, 0] - v[j, 0]
             uy_ij = v[i, 1] - v[j, 1]
             # x_ij . grad_i W_ij = r dW/dr
             nu_ij = nu + 0.5 * (nu_t[i] + nu_t[j])
-            f = 4.0 * m[j] * nu_ij * r_ij * dw_ij / ((rho[i] + rho[j]) * (r2_ij + eta2))
+            f = 4.0 * m[j] * nu_ij * r2_ij * f_ij / ((rho[i] + rho[j]) * (r2_ij + eta2))
             ax += f * ux_ij
             ay += f * uy_ij
             u_dot_x = ux_ij * x_ij + uy_ij * y_ij
-            if alpha > 0.0 and u_dot_x < 0.0 and r_ij > 0.0:
+            if alpha > 0.0 and u_dot_x < 0.0:
                 pi_ij = -alpha * c0 * h * u_dot_x / ((r2_ij + eps_av) * rho0)
-                fa = -m[j] * pi_ij * dw_ij / r_ij
+                fa = -m[j] * pi_ij * f_ij
                 ax += fa * x_ij
                 ay += fa * y_ij
         out[i, 0] = ax
