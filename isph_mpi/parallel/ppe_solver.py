@@ -10,7 +10,7 @@ Preconditioner reuse. Building GAMG's hierarchy costs about three times a solve 
 ``-log_view`` on the 100k dam break: 180 ms set-up, 67 ms solve per step on 2 ranks). While the
 particles keep their owners and order (no migration, see ``Simulation``), the matrix of step n is
 a good preconditioner for step n+1: we rebuild it every ``reuse_steps`` steps (option
-``-ppe_reuse_steps``, default 5; 1 rebuilds every step) or when a solve needs more than twice the
+``-ppe_reuse_steps``, default 10; 1 rebuilds every step) or when a solve needs more than twice the
 iterations of the last rebuild. It is still symmetric positive definite, so CG applies.
 
 Checkpoints. With ``keep_setup_matrix`` the solver keeps the CSR rows of the matrix its current
@@ -33,6 +33,12 @@ DEFAULTS = {
     # a warm start can make the initial residual tiny; relative divergence tests then misfire
     "ksp_divtol": "1e30",
     "ksp_initial_guess_nonzero": "true",
+    # GAMG tuned on the 20k dam break (bench, 2 ranks): no aggressive (squared-graph)
+    # coarsening on the first level, whose graph product was 40 % of the set-up, and one
+    # smoothing sweep per level; with the preconditioner kept 10 steps the solve fell from
+    # 0.95 s to 0.62 s per 40 steps (11.4 -> 11.8 iterations)
+    "pc_gamg_aggressive_coarsening": "0",
+    "mg_levels_ksp_max_it": "1",
 }
 
 
@@ -102,7 +108,7 @@ class PPESolver:
         self.ksp.setFromOptions()
         self.iterations = []
         self._n_local = None
-        self.reuse_steps = int(opts.getInt(PREFIX + "reuse_steps", 5))
+        self.reuse_steps = int(opts.getInt(PREFIX + "reuse_steps", 10))
         self._since_setup = None
         self._setup_its = None
         self.setups = 0
