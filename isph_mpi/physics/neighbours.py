@@ -3,11 +3,24 @@
 The particles of one rank are ``x[0:n_all]`` (owned first, then halo). Neighbour lists are
 built for the first ``n_query`` of them (the owned ones) against all ``n_all``, in CSR form:
 the neighbours of particle ``i`` are ``nbr_idx[nbr_ptr[i]:nbr_ptr[i+1]]``; the list includes
-``i`` itself (SPH sums run over ``j`` including ``i``). Cells are squares of side ``radius``,
-so that every neighbour lies in the 3 x 3 block of cells around a particle.
+``i`` itself (SPH sums run over ``j`` including ``i``). The step's lists have cells of side
+``radius / CELLS_PER_RADIUS``, so that every neighbour lies in the block of
+``(2 CELLS_PER_RADIUS + 1)^2`` cells around a particle; the cells of one column are contiguous
+in the sorted order, so a block is one range per column. Three cells per radius test 0.60 of
+the candidates that one cell per radius does (a block of (7/3)^2 radius^2 against 9 radius^2);
+the search of a 12k-particle lattice took 2.0 ms against 2.6 (1 cell), 2.5 (2) and
+2.3 (4).
+
+Tried and withdrawn: sorting the owned particles cell by cell at every migration, so that a
+pair loop reads its neighbours from nearby memory. On the 1 m x 2 m dam break to 0.5 s (2 ranks)
+it changed nothing (48.4 s against 48.5 s; neighbours 10.7 s against 10.3 s): the lattice order
+of the start-up stays local enough.
 """
 import numba as nb
 import numpy as np
+
+#: cells per search radius of the step's lists (build_pairs); other queries use 1 (below)
+CELLS_PER_RADIUS = 3
 
 from .kernels import dw, w
 
@@ -76,7 +89,7 @@ def build_pairs(x, n_query, n_all, h, kernel, size_hint):
     more than the two passes.) Memory: 16 bytes per pair, about 350 bytes per particle at
     h = 1.3 dx.
     """
-    ptr, idx = query_neighbour_lists(x[:n_query], x, n_all, 2.0 * h, size_hint)
+    ptr, idx = query_neighbour_lists(x[:n_query], x, n_all, 2.0 * h, size_hint, CELLS_PER_RADIUS)
     pw = np.empty(len(idx))
     pf = np.empty(len(idx))
     for i in range(n_query):
@@ -91,20 +104,24 @@ def build_pairs(x, n_query, n_all, h, kernel, size_hint):
 
 
 @nb.njit(cache=True)
-def query_neighbour_lists(points, x, n_all, radius, size_hint=0):
+def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radius=1):
     """CSR lists of the particles among the first ``n_all`` of ``x`` within ``radius`` of each of
     ``points`` (sample points for gauges, the fluid-area raster, slide faces). Only the particles
     are binned; points outside their bounding box see the cells they overlap.
 
     One sweep: the index array is sized from ``size_hint`` (or 24 per point), grows by half
-    when a point's candidates might not fit, and is trimmed at the end."""
+    when a point's candidates might not fit, and is trimmed at the end. The cell grid covers
+    the particles' bounding box with ``cells_per_radius`` cells per radius: more than one only
+    where the radius is a few spacings (a query with a radius of dx/2 and three cells per
+    radius made 36 cells per particle at start-up, 120 MB at 20k particles)."""
     n_q = len(points)
     ptr = np.zeros(n_q + 1, dtype=np.int64)
     cap = max(size_hint, 24 * n_q + 64)
     idx = np.empty(cap, dtype=np.int32)
     if n_all == 0 or n_q == 0:
         return ptr, idx[:0]
-    cell, start, order, nx, ny = _bin(x, n_all, radius)
+    cell_size = radius / cells_per_radius
+    cell, start, order, nx, ny = _bin(x, n_all, cell_size)
     xmin = x[0, 0]
     ymin = x[0, 1]
     for i in range(n_all):
@@ -112,11 +129,11 @@ def query_neighbour_lists(points, x, n_all, radius, size_hint=0):
         ymin = min(ymin, x[i, 1])
     k = 0
     for q in range(n_q):
-        cx = int(np.floor((points[q, 0] - xmin) / radius))
-        cy = int(np.floor((points[q, 1] - ymin) / radius))
-        x0, x1 = max(cx - 1, 0), min(cx + 2, nx)
-        y0, y1 = max(cy - 1, 0), min(cy + 2, ny)
-        most = 0  # the candidates in the 3 x 3 cells: room enough for this point's pairs
+        cx = int(np.floor((points[q, 0] - xmin) / cell_size))
+        cy = int(np.floor((points[q, 1] - ymin) / cell_size))
+        x0, x1 = max(cx - cells_per_radius, 0), min(cx + cells_per_radius + 1, nx)
+        y0, y1 = max(cy - cells_per_radius, 0), min(cy + cells_per_radius + 1, ny)
+        most = 0  # the candidates in the block: room enough for this point's pairs
         for ix in range(x0, x1):
             if y1 > y0:
                 most += start[ix * ny + y1] - start[ix * ny + y0]
