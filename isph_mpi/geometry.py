@@ -129,12 +129,11 @@ def remove_close(points, others, min_dist):
     """Drop ``points`` that lie within ``min_dist`` of any of ``others`` (used where walls meet)."""
     if len(points) == 0 or len(others) == 0:
         return points
-    from .physics.neighbours import build_neighbour_lists
+    from .physics.neighbours import query_neighbour_lists
 
-    allp = np.concatenate([points, others])
-    ptr, idx = build_neighbour_lists(allp, len(points), len(allp), min_dist)
-    keep = np.array([not np.any(idx[ptr[i]:ptr[i + 1]] >= len(points)) for i in range(len(points))], dtype=bool)
-    return points[keep]
+    ptr, _ = query_neighbour_lists(np.ascontiguousarray(points), np.ascontiguousarray(others), len(others),
+                                   min_dist)
+    return points[np.diff(ptr) == 0]
 
 
 def all_wall_particles(walls, dx, n_layers):
@@ -147,14 +146,16 @@ def all_wall_particles(walls, dx, n_layers):
     return acc
 
 
-def water_particles(water_boxes, walls, dx, exclude=None):
-    """Fluid particles (m) on a lattice filling the water boxes on the fluid side of the walls."""
+def water_particles(water_boxes, walls, dx, exclude=None, window=(-np.inf, np.inf)):
+    """Fluid particles (m) on a lattice filling the water boxes on the fluid side of the walls;
+    only the lattice columns with ``window[0] <= x < window[1]`` (one rank's share at start-up)."""
     out = []
     for wat in water_boxes:
         x0, x1, y0, y1 = wat.box_m
         nx = int(math.floor((x1 - x0) / dx + 1e-9))
         ny = int(math.floor((y1 - y0) / dx + 1e-9))
         xs = x0 + (np.arange(nx) + 0.5) * dx
+        xs = xs[(xs >= window[0]) & (xs < window[1])]
         # rows hang from the water's top, the top row dx/2 below it, so that the still surface is
         # where the box says whatever the depth (a depth that is no multiple of dx, 0.35 m at
         # 4 mm, put it dx/2 low: half the height of the Zhou & Teng waves)

@@ -27,7 +27,7 @@ import numpy as np
 from mpi4py import MPI
 
 from . import geometry
-from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate, owner_of
+from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
 from .physics.density import density_geometry, density_split, near_free_surface, velocity_divergence
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
 from .physics.neighbours import build_pairs
@@ -100,11 +100,13 @@ class Timers:
         return _T()
 
 
-def generate_particles(case):
-    """All particles of the case as global arrays (start-up only).
+def generate_particles(case, window=(-np.inf, np.inf)):
+    """The particles of the case with ``window[0] <= x < window[1]`` (all by default).
 
     Returns positions, kinds, boundary normals and the slide index of each particle (-1 if not
-    part of a slide). Order: fluid, walls, slides.
+    part of a slide). Order: fluid, walls, slides. The fluid lattice is made for the window's
+    columns only, so that a rank's start-up costs O(N/P); walls and slides (O(sqrt N) and the
+    slides' area) are made whole, for their normals and the fluid's distance to them, and cut.
     """
     dx = case.spacing_m
     n_layers = case.boundary_layers
@@ -122,12 +124,14 @@ def generate_particles(case):
             out |= geometry.wall_normals(p, [outline])[1] < 0.5 * dx - 1e-6 * dx  # near the outline
         return out
 
-    fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None)
+    fluid = geometry.water_particles(case.water, case.walls, dx, exclude=in_slide if case.slides else None,
+                                     window=window)
     wave = case.initial_wave
     if wave is not None:  # the crest above the still level, on the lattice of the water box under it
         from .wave import crest_particles
 
-        fluid = np.concatenate([fluid, crest_particles(wave, case.walls, dx)])
+        crest = crest_particles(wave, case.walls, dx)
+        fluid = np.concatenate([fluid, crest[(crest[:, 0] >= window[0]) & (crest[:, 0] < window[1])]])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     parts = [fluid, walls] + slide_pts
     x = np.concatenate(parts)
@@ -142,7 +146,27 @@ def generate_particles(case):
     for pts, outline in zip(slide_pts, outlines):
         normal[a:a + len(pts)] = geometry.wall_normals(pts, [outline])[0]
         a += len(pts)
-    return x, kind, normal, body
+    keep = (x[:, 0] >= window[0]) & (x[:, 0] < window[1])
+    return x[keep], kind[keep], normal[keep], body[keep]
+
+
+def global_ids(comm, x, kind):
+    """Particle ids that do not depend on the rank count: the particles numbered by kind, then
+    x, then y. The ranks hold disjoint x windows in rank order, so a particle's number is the
+    count of its kind on lower ranks plus its place among this rank's. Returns the order that
+    sorts the local particles so, and their ids in that order."""
+    order = np.lexsort((x[:, 1], x[:, 0], kind))
+    kind = kind[order]
+    kinds = (FLUID, WALL, SLIDE)
+    counts = np.array([int(np.sum(kind == k)) for k in kinds], dtype=np.int64)
+    totals = comm.allreduce(counts)
+    below = comm.exscan(counts)
+    below = np.zeros(len(kinds), np.int64) if below is None else below
+    gid = np.empty(len(kind), dtype=np.int64)
+    for k, first in zip(kinds, np.concatenate([[0], np.cumsum(totals)[:-1]])):
+        sel = kind == k
+        gid[sel] = first + below[k] + np.arange(int(sel.sum()), dtype=np.int64)
+    return order, gid
 
 
 class Simulation:
@@ -195,17 +219,18 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------------
     def initialise(self):
-        """Generate the particles; each rank keeps its own slab."""
+        """Generate the particles: each rank makes those of one x window (O(N/P) memory), then
+        the slabs are cut by work and the particles migrate to them."""
         with self.timers("startup"):
-            x, kind, normal, body = generate_particles(self.case)
-            n = len(x)
-            self.n_fluid = int(np.sum(kind == FLUID))
-            self.n_boundary = n - self.n_fluid
+            comm = self.comm
+            x, kind, normal, body = generate_particles(self.case, window=self._start_window())
+            order, gid = global_ids(comm, x, kind)
+            x, kind, normal, body = x[order], kind[order], normal[order], body[order]
+            self.n_fluid = comm.allreduce(int(np.sum(kind == FLUID)))
+            self.n_boundary = comm.allreduce(len(x)) - self.n_fluid
             mass = self.rho0 / lattice_kernel_sum(self.dx, self.h, self.kernel)
             self.particle_mass = mass
-            gid = np.arange(n, dtype=np.int64)
-            # cuts from the (identical on every rank) global set, by work; then keep our slab only
-            cuts = self.cuts = self._global_cuts(x, kind)
+            n = len(x)
 
             # hydrostatic start: the still-water pressure under the top of each water box (the
             # warm start of the first PPE and the lagged pressure of the wall pairs' air test)
@@ -224,24 +249,37 @@ class Simulation:
                 top = wave.still_level_m + elevation(wave, x[fl, 0])
                 p0[fl] = np.maximum(p0[fl], self.rho0 * gmag * (top - x[fl, 1]))
                 v0[fl] = velocity(wave, x[fl], gmag)
-            mine = owner_of(cuts, x[:, 0]) == self.rank
-            n_l = int(mine.sum())
-            z2 = np.zeros((n_l, 2))
-            self.owned = Owned(x=x[mine].copy(), v=v0[mine].copy(), acc=z2.copy(),
-                               m=np.full(n_l, mass), p=p0[mine].copy(), rho=np.full(n_l, self.rho0),
-                               kind=kind[mine].copy(), gid=gid[mine], fs=np.zeros(n_l, np.int8),
-                               nw=normal[mine].copy(), body=body[mine].copy())
-            del x, kind, gid, v0
+            self.owned = self._owned_from(dict(x=x, v=v0, acc=np.zeros((n, 2)), m=np.full(n, mass), p=p0,
+                                               rho=np.full(n, self.rho0), kind=kind, gid=gid,
+                                               fs=np.zeros(n, np.int8), nw=normal, body=body))
 
-    def _global_cuts(self, x, kind):
-        """Slab cuts that share the work of a global particle set (the same on every rank)."""
-        order = np.argsort(x[:, 0], kind="stable")
-        cum = np.cumsum(self.work(kind)[order])
-        cuts = np.empty(self.size + 1)
-        cuts[0], cuts[-1] = -np.inf, np.inf
-        for r in range(1, self.size):
-            cuts[r] = x[order[np.searchsorted(cum, cum[-1] * r / self.size)], 0]
-        return cuts
+    def _start_window(self):
+        """This rank's share of the x axis at start-up: windows holding equal counts of the water
+        boxes' lattice (column by column, from the boxes alone: O(sqrt N)); the slabs are then
+        cut by work (:meth:`_owned_from`). The outer ranks reach to infinity."""
+        cols, rows = [], []
+        for box in [w.box_m for w in self.case.water] + (
+                [self.case.initial_wave.water_box_m] if self.case.initial_wave is not None else []):
+            x0, x1, y0, y1 = box
+            nx = int(math.floor((x1 - x0) / self.dx + 1e-9))
+            cols.append(x0 + (np.arange(nx) + 0.5) * self.dx)
+            rows.append(np.full(nx, max(y1 - y0, self.dx)))
+        edges = np.full(self.size + 1, np.inf)
+        edges[0] = -np.inf
+        cols = np.concatenate(cols) if cols else np.zeros(0)
+        if len(cols) and self.size > 1:
+            order = np.argsort(cols, kind="stable")
+            cum = np.cumsum(np.concatenate(rows)[order])
+            for r in range(1, self.size):
+                edges[r] = cols[order][min(int(np.searchsorted(cum, cum[-1] * r / self.size)), len(cols) - 1)]
+        return edges[self.rank], edges[self.rank + 1]
+
+    def _owned_from(self, arrays):
+        """The particles held in ``arrays`` (a dict of STATE arrays, any of them on any rank)
+        sent to the slabs that share the work equally."""
+        fields = [np.asarray(arrays[k]) for k in STATE]
+        self.cuts = balanced_cuts(self.comm, fields[0][:, 0], self.x_range, weights=self.work(fields[6]))
+        return Owned(**dict(zip(STATE, migrate(self.comm, self.cuts, fields[0], fields))))
 
     # ---------------------------------------------------------------------------------------
     def checkpoint_data(self):
@@ -271,7 +309,7 @@ class Simulation:
     def restore(self, folder):
         """Continue from checkpoint ``folder`` (instead of :meth:`initialise`), on the same or a
         different number of ranks."""
-        from .io.checkpoint import read_all_particles, read_marker, read_rank
+        from .io.checkpoint import read_marker, read_rank
         from .slide import SlideState
 
         with self.timers("startup"):
@@ -300,10 +338,16 @@ class Simulation:
                 self.owned = Owned(**{k: arrays[k] for k in STATE})
                 self.solver.restore(attrs["solver"], csr)
             else:
-                arrays = read_all_particles(folder, info["n_ranks"])
-                self.cuts = self._global_cuts(arrays["x"], arrays["kind"])
-                mine = owner_of(self.cuts, arrays["x"][:, 0]) == self.rank
-                self.owned = Owned(**{k: arrays[k][mine].copy() for k in STATE})
+                # every rank reads every file but keeps only its window's particles (O(N/P) memory
+                # beyond one file); the slabs are then cut by work and the particles migrate
+                window = self._start_window()
+                parts = []
+                for r in range(info["n_ranks"]):
+                    arrays = read_rank(folder, r, solver_state=False)[0]
+                    keep = (arrays["x"][:, 0] >= window[0]) & (arrays["x"][:, 0] < window[1])
+                    parts.append({k: arrays[k][keep] for k in STATE})
+                    del arrays
+                self.owned = self._owned_from({k: np.concatenate([p[k] for p in parts]) for k in STATE})
                 self.steps_since_migration = 0
                 self.solver.restore({"setups": 0, "fallbacks": 0, "since_setup": None})
         return info

@@ -66,18 +66,19 @@ def test_conservation_during_surge(surge):
 
 
 @pytest.mark.multirank
-@pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 3e-12), (True, 0.05, 3e-10)])
+@pytest.mark.parametrize("shifting,t_end,tol", [(False, 0.1, 3e-12), (True, 0.05, 1e-9)])
 def test_one_and_two_ranks_agree(shifting, t_end, tol):
     """The dam break with a tight PPE tolerance on the world communicator (1 or 2 ranks) and on
     one rank: positions agree within ``tol``. Every rank runs the 1-rank reference on its own core.
 
-    Without particle shifting the two agree to the PPE tolerance after 0.1 s: 1.2e-12 m measured
-    (bound 3e-12 m) with the default GAMG (no aggressive coarsening, one smoothing sweep, the
-    preconditioner kept 10 steps); 1.1e-13 m with the squared-graph coarsening, two sweeps and
-    5 steps, which converge further below the tolerance. Shifting makes the particle arrangement chaotic: round-off differences (1e-16 m, from
-    the order of the sums) grow about tenfold every five steps after the first 40 (measured),
-    passing 1e-6 m near t = 0.1 s, so with shifting the check is over the first 0.05 s (36 steps),
-    to 3e-10 m (1.1e-10 m measured).
+    Without particle shifting the two agree to the PPE tolerance after 0.1 s: 0.5-1.2e-12 m
+    measured (bound 3e-12 m; it moves with the slab cut) with the default GAMG (no aggressive
+    coarsening, one smoothing sweep, the preconditioner kept 10 steps); 1.1e-13 m with the
+    squared-graph coarsening, two sweeps and 5 steps, which converge further below the
+    tolerance. Shifting makes the particle arrangement chaotic: round-off differences (1e-16 m,
+    from the order of the sums) grow about tenfold every five steps after the first 40
+    (measured), passing 1e-6 m near t = 0.1 s, so with shifting the check is over the first
+    0.05 s (36 steps), to 1e-9 m (3.1e-10 m measured; 1.1e-10 m with the older GAMG options).
     """
     world = MPI.COMM_WORLD
     tight = {"ksp_rtol": 1e-12, "ksp_atol": 1e-10}

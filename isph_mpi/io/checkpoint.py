@@ -123,10 +123,3 @@ def read_rank(folder, rank, solver_state=True):
             g = f["ppe_setup_matrix"]
             csr = tuple(np.asarray(g[k][()]) for k in ("indptr", "cols", "vals"))
     return arrays, attrs, csr
-
-
-def read_all_particles(folder, n_ranks):
-    """The particles of all ranks' files, concatenated in rank order (a restart on another
-    number of ranks, which builds its preconditioner afresh)."""
-    parts = [read_rank(folder, r, solver_state=False)[0] for r in range(n_ranks)]
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -21,29 +21,19 @@ import numpy as np
 
 #: cells per search radius of the step's lists (build_pairs); other queries use 1 (below)
 CELLS_PER_RADIUS = 3
+MAX_CELLS_PER_PARTICLE = 16
 
 from .kernels import dw, w
 
 
 @nb.njit(cache=True)
-def _bin(x, n_all, radius):
-    xmin = x[0, 0]
-    ymin = x[0, 1]
-    xmax = xmin
-    ymax = ymin
-    for i in range(n_all):
-        xmin = min(xmin, x[i, 0])
-        xmax = max(xmax, x[i, 0])
-        ymin = min(ymin, x[i, 1])
-        ymax = max(ymax, x[i, 1])
-    nx = int((xmax - xmin) / radius) + 1
-    ny = int((ymax - ymin) / radius) + 1
-    cell = np.empty(n_all, dtype=np.int64)
+def _bin(x, n_all, cell_size, xmin, ymin, nx, ny):
+    """Counting sort of the particles into ``nx * ny`` cells: ``start`` (cell offsets into
+    ``order``) and ``order`` (particle indices, cell by cell, column by column)."""
     count = np.zeros(nx * ny + 1, dtype=np.int64)
+    cell = np.empty(n_all, dtype=np.int64)
     for i in range(n_all):
-        cx = int((x[i, 0] - xmin) / radius)
-        cy = int((x[i, 1] - ymin) / radius)
-        c = cx * ny + cy
+        c = min(int((x[i, 0] - xmin) / cell_size), nx - 1) * ny + min(int((x[i, 1] - ymin) / cell_size), ny - 1)
         cell[i] = c
         count[c + 1] += 1
     for c in range(nx * ny):
@@ -54,7 +44,7 @@ def _bin(x, n_all, radius):
         c = cell[i]
         order[fill[c]] = i
         fill[c] += 1
-    return cell, count, order, nx, ny
+    return count, order
 
 
 @nb.njit(cache=True)
@@ -120,19 +110,27 @@ def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radiu
     idx = np.empty(cap, dtype=np.int32)
     if n_all == 0 or n_q == 0:
         return ptr, idx[:0]
-    cell_size = radius / cells_per_radius
-    cell, start, order, nx, ny = _bin(x, n_all, cell_size)
-    xmin = x[0, 0]
-    ymin = x[0, 1]
+    xmin = xmax = x[0, 0]
+    ymin = ymax = x[0, 1]
     for i in range(n_all):
         xmin = min(xmin, x[i, 0])
+        xmax = max(xmax, x[i, 0])
         ymin = min(ymin, x[i, 1])
+        ymax = max(ymax, x[i, 1])
+    # at most MAX_CELLS_PER_PARTICLE cells: a small radius over a wide, sparse set (walls
+    # around a whole tank at start-up) would otherwise make a grid of area / radius^2 cells
+    cell_size = max(radius / cells_per_radius,
+                    np.sqrt((xmax - xmin) * (ymax - ymin) / (MAX_CELLS_PER_PARTICLE * n_all)))
+    reach = int(np.ceil(radius / cell_size - 1e-12))
+    nx = int((xmax - xmin) / cell_size) + 1
+    ny = int((ymax - ymin) / cell_size) + 1
+    start, order = _bin(x, n_all, cell_size, xmin, ymin, nx, ny)
     k = 0
     for q in range(n_q):
         cx = int(np.floor((points[q, 0] - xmin) / cell_size))
         cy = int(np.floor((points[q, 1] - ymin) / cell_size))
-        x0, x1 = max(cx - cells_per_radius, 0), min(cx + cells_per_radius + 1, nx)
-        y0, y1 = max(cy - cells_per_radius, 0), min(cy + cells_per_radius + 1, ny)
+        x0, x1 = max(cx - reach, 0), min(cx + reach + 1, nx)
+        y0, y1 = max(cy - reach, 0), min(cy + reach + 1, ny)
         most = 0  # the candidates in the block: room enough for this point's pairs
         for ix in range(x0, x1):
             if y1 > y0:
