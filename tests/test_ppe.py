@@ -4,7 +4,7 @@ from mpi4py import MPI
 
 from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of
 from isph_mpi.physics.kernels import CUBIC_SPLINE, dw, lattice_kernel_sum
-from isph_mpi.physics.neighbours import build_neighbour_lists, build_pairs
+from isph_mpi.physics.neighbours import build_pairs
 from isph_mpi.physics.ppe import assemble_ppe
 
 RHO0 = 1000.0
@@ -12,7 +12,7 @@ RHO0 = 1000.0
 
 def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=None, normal=None, dt=1e-3):
     n = len(x)
-    ptr, idx = build_neighbour_lists(x, n, n, 2 * h)
+    ptr, idx, _, pf = build_pairs(x, n, n, h, CUBIC_SPLINE, 0)
     g_minus_a = np.tile([0.0, -9.81], (n, 1))
     col = np.full(n, -1, dtype=np.int64)
     col[kind == 0] = np.arange(int(np.sum(kind == 0)))
@@ -20,7 +20,7 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
                         neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
                         np.zeros((n, 2)) if normal is None else normal, dt,
                         np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n,
-                        build_pairs(x, n, n, h, CUBIC_SPLINE, 0)[3], h, RHO0)
+                        pf, h, RHO0)
 
 
 def test_three_particle_matrix_by_hand():
@@ -104,14 +104,14 @@ def test_manufactured_solution_distributed(comm):
     hx, hfs, hcol, hex_ = halo.exchange([xo, fs, col, exact[mine]])
     x_all = np.concatenate([xo, hx])
     n_all = len(x_all)
-    ptr, idx = build_neighbour_lists(x_all, n, n_all, 2 * h)
+    ptr, idx, _, pf = build_pairs(x_all, n, n_all, h, CUBIC_SPLINE, 0)
     m = RHO0 / lattice_kernel_sum(dx, h, CUBIC_SPLINE)
     neg_src = np.full(n, -4.0 * p0 / RHO0)  # -div(grad p / rho0)
     z = np.zeros((n_all, 2))
     indptr, cols, vals, rhs = assemble_ppe(
         x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
         np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
-        np.ones(n), ptr, idx, n, build_pairs(x_all, n, n_all, h, CUBIC_SPLINE, 0)[3], h, RHO0)
+        np.ones(n), ptr, idx, n, pf, h, RHO0)
     solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
     p, its, reason = solver.solve(n, indptr, cols, vals, rhs, np.zeros(n))
     assert reason > 0
