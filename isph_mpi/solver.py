@@ -28,8 +28,8 @@ from mpi4py import MPI
 
 from . import geometry
 from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
-from .physics.density import density_geometry, density_split, near_free_surface, velocity_divergence
-from .physics.kernels import KERNEL_IDS, lattice_kernel_sum
+from .physics.density import density_geometry, density_split, near_free_surface
+from .physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
 from .physics.neighbours import build_pairs
 from .physics.no_penetration import remove_wall_approach
 from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
@@ -487,9 +487,11 @@ class Simulation:
             s.ptr, s.idx, s.pw, s.pf = build_pairs(s.xs_all, n, s.n_all, self.h, self.kernel, self._pairs_hint)
             self._pairs_hint = int(1.05 * len(s.idx)) + 64
         with T("density"):
-            rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight = density_geometry(
-                s.xs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, s.pw, s.pf, rho0, c.free_surface_threshold,
-                c.surface_transition)
+            # one pass over the pairs at r*: also the divergence and gradient of u* and the
+            # shifting's concentration gradient
+            (rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight, s.div_u, s.grad_u_star,
+             s.grad_c) = density_geometry(s.xs_all, s.vs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, s.pw, s.pf, rho0,
+                                          c.free_surface_threshold, c.surface_transition, w(self.dx, self.h, self.kernel))
             s.rho = rho_fluid_star + s.rho_wall_n
             s.rho[~s.fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
@@ -534,8 +536,7 @@ class Simulation:
         o, c, T = self.owned, self.case, self.timers
         n, dt, rho0 = o.n_local, s.dt, self.rho0
         with T("ppe_assembly"):
-            div_u = velocity_divergence(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.kind_all, s.ptr, s.idx, n,
-                                        s.pf) if c.ppe_source != "density_invariant" else np.zeros(n)
+            div_u = s.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
             neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
             indptr, cols, vals, rhs = assemble_ppe(
@@ -591,12 +592,10 @@ class Simulation:
             return
         n = self.owned.n_local
         with self.timers("shifting"):
-            dr = shifting_displacement(s.xs_all, s.v_new, s.m_all, s.kind_all, s.near_surface, s.normal, s.ptr, s.idx,
-                                       n, s.pw, s.pf, self.h, self.kernel, self.rho0, self.dx, s.dt, c.shifting_coefficient,
-                                       c.shifting_max_fraction)
-            grad_u = velocity_gradient(s.xs_all, s.vs_all, s.m_all, s.rho_c, s.L, s.ptr, s.idx, n, s.pf)
+            dr = shifting_displacement(s.grad_c, s.v_new, s.kind_all, s.near_surface, s.normal, n, self.h, self.dx,
+                                       s.dt, c.shifting_coefficient, c.shifting_max_fraction)
             s.x_new += dr
-            s.v_new += np.einsum("iab,ib->ia", grad_u, dr)
+            s.v_new += np.einsum("iab,ib->ia", s.grad_u_star, dr)
 
     def _keep_out_of_walls(self, s):
         """8b. The kinematic wall condition (``solver.wall_no_penetration``, see

@@ -23,9 +23,9 @@ DIV_R_SURE = 1.2
 
 
 @nb.njit(cache=True)
-def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_threshold, transition):
-    """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2), weight (n,)``
-    for owned particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the
+def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_threshold, transition, w_dx):
+    """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2), weight (n,),
+    div_u (n,), grad_u (n,2,2), grad_c (n,2)`` for owned particles; ``rho_fluid`` is the part of the density sum over fluid neighbours (the
     wall part is taken at r^n by the caller, see :func:`density_split`).
 
     ``weight`` is the surface transition of Skillen et al. (2013, Comput. Methods Appl. Mech.
@@ -35,8 +35,21 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
     row towards the surface pressure (:func:`isph_mpi.physics.ppe.assemble_ppe`), so that a
     particle's pressure does not jump when it crosses the threshold. ``transition = 0``: none.
 
-    ``pw``, ``pf``: the pair kernels of the lists (:func:`isph_mpi.physics.kernels.pair_kernels`),
+    ``pw``, ``pf``: the pair kernels of the lists (:func:`isph_mpi.physics.neighbours.build_pairs`),
     as in every pair loop here.
+
+    The same pass gives what the rest of the step needs of the velocity ``v`` (u* at r*) and of
+    the arrangement, so that no other pass goes over the pairs again for them:
+
+    * ``div_u``: ``(1/rho0) sum_j m_j (u_j - u_i) . grad_i W_ij`` over fluid ``j`` (Monaghan
+      1992), the PPE's divergence source. Wall and slide neighbours are left out: their effect on
+      the pressure is imposed by the wall rows of the PPE (a Neumann condition), and counting
+      the velocity jump at the wall in the source as well would impose it twice.
+    * ``grad_u[i, a, b] = d u_a / d x_b``, kernel-corrected (``L``) over all neighbours: the
+      Taylor correction of shifting.
+    * ``grad_c``: Lind et al.'s (2012) concentration gradient with its anti-clustering term,
+      ``sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad_i W_ij`` (``w_dx = W(dx)``), for
+      :func:`isph_mpi.physics.shifting.shifting_displacement`.
     """
     weight = np.ones(n_local)
     rho = np.empty(n_local)
@@ -44,9 +57,19 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
     fs = np.zeros(n_local, dtype=np.int8)
     L = np.zeros((n_local, 2, 2))
     normal = np.zeros((n_local, 2))
+    div_u = np.zeros(n_local)
+    grad_u = np.zeros((n_local, 2, 2))
+    grad_c = np.zeros((n_local, 2))
     for i in range(n_local):
         s = 0.0
         d = 0.0
+        du_s = 0.0
+        g00 = 0.0
+        g01 = 0.0
+        g10 = 0.0
+        g11 = 0.0
+        cx = 0.0
+        cy = 0.0
         m00 = 0.0
         m01 = 0.0
         m10 = 0.0
@@ -68,6 +91,18 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
                 continue
             f = m[j] / rho0 * pf[k]  # grad_i W_ij = f/V_j * x_ij
             d -= f * (x_ij * x_ij + y_ij * y_ij)
+            u_ji = v[j, 0] - v[i, 0]
+            w_ji = v[j, 1] - v[i, 1]
+            if kind[j] == 0:
+                du_s += m[j] * pf[k] * (u_ji * x_ij + w_ji * y_ij)
+            g00 += u_ji * f * x_ij
+            g01 += u_ji * f * y_ij
+            g10 += w_ji * f * x_ij
+            g11 += w_ji * f * y_ij
+            ratio = pw[k] / w_dx
+            fc = m[j] / rho0 * (1.0 + 0.2 * ratio ** 4) * pf[k]
+            cx += fc * x_ij
+            cy += fc * y_ij
             gx += f * x_ij
             gy += f * y_ij
             # (grad W)_a (x_j - x_i)_b
@@ -77,6 +112,9 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
             m11 -= f * y_ij * y_ij
         rho[i] = s
         div_r[i] = d
+        div_u[i] = du_s / rho0
+        grad_c[i, 0] = cx
+        grad_c[i, 1] = cy
         # (clipping M's eigenvalues instead, so that sparse neighbourhoods keep a partial
         # correction, amplified the normal gradient in the thin dam-break tongue and blew it up)
         det = m00 * m11 - m01 * m10
@@ -88,6 +126,11 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
         else:
             L[i, 0, 0] = 1.0
             L[i, 1, 1] = 1.0
+        # grad u = raw . L^T  (grad f = L raw)
+        grad_u[i, 0, 0] = g00 * L[i, 0, 0] + g01 * L[i, 0, 1]
+        grad_u[i, 0, 1] = g00 * L[i, 1, 0] + g01 * L[i, 1, 1]
+        grad_u[i, 1, 0] = g10 * L[i, 0, 0] + g11 * L[i, 0, 1]
+        grad_u[i, 1, 1] = g10 * L[i, 1, 0] + g11 * L[i, 1, 1]
         g = np.sqrt(gx * gx + gy * gy)
         if g > 0.0:
             normal[i, 0] = -gx / g
@@ -122,7 +165,7 @@ def density_geometry(x, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_thr
                 fs[i] = 1
         if kind[i] == 0 and fs[i] == 0 and n_bound == 0 and transition > 0.0 and d < fs_threshold + transition:
             weight[i] = 0.5 * (1.0 - np.cos(np.pi * max(d - fs_threshold, 0.0) / transition))
-    return rho, div_r, fs, L, normal, weight
+    return rho, div_r, fs, L, normal, weight, div_u, grad_u, grad_c
 
 
 @nb.njit(cache=True)
@@ -139,29 +182,6 @@ def density_split(m, kind, nbr_ptr, nbr_idx, n_local, pw):
             else:
                 rho_b[i] += wij
     return rho_f, rho_b
-
-
-@nb.njit(cache=True)
-def velocity_divergence(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf):
-    """``div u_i = (1/rho_i) sum_j m_j (u_j - u_i) . grad_i W_ij`` over fluid ``j`` (Monaghan 1992).
-
-    Wall and slide neighbours are left out: their effect on the pressure is imposed by the
-    wall rows of the PPE (a Neumann condition), and counting the velocity jump at the wall in
-    the source as well would impose it twice.
-    """
-    out = np.zeros(n_local)
-    for i in range(n_local):
-        s = 0.0
-        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            j = nbr_idx[k]
-            if j == i or kind[j] != 0:
-                continue
-            x_ij = x[i, 0] - x[j, 0]
-            y_ij = x[i, 1] - x[j, 1]
-            f = m[j] * pf[k]
-            s += f * ((v[j, 0] - v[i, 0]) * x_ij + (v[j, 1] - v[i, 1]) * y_ij)
-        out[i] = s / rho[i]
-    return out
 
 
 @nb.njit(cache=True)

@@ -33,7 +33,6 @@ pressure over the impact zone, and the late, plunging flow gets more violent. It
 option for the cases where crossings matter more (a jet that would leave through a wall).
 """
 import numba as nb
-import numpy as np
 
 
 @nb.njit(cache=True)

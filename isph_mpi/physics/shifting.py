@@ -11,35 +11,20 @@ Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr
 import numba as nb
 import numpy as np
 
-from .kernels import w
-
 
 @nb.njit(cache=True)
-def shifting_displacement(x, v, m, kind, near_surface, normal, nbr_ptr, nbr_idx, n_local, pw, pf, h, kernel,
-                          rho0, dx, dt, coefficient, max_shift):
-    """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``near_surface``
-    (owned, bool) is :func:`isph_mpi.physics.density.near_free_surface`."""
+def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift):
+    """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``grad_c`` is the
+    concentration gradient of :func:`isph_mpi.physics.density.density_geometry` (its pass over
+    the pairs), ``near_surface`` (owned, bool) :func:`isph_mpi.physics.density.near_free_surface`."""
     out = np.zeros((n_local, 2))
-    w_dx = w(dx, h, kernel)
     for i in range(n_local):
         if kind[i] != 0:
             continue
-        gx = 0.0
-        gy = 0.0
-        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            j = nbr_idx[k]
-            if j == i:
-                continue
-            x_ij = x[i, 0] - x[j, 0]
-            y_ij = x[i, 1] - x[j, 1]
-            ratio = pw[k] / w_dx
-            f = m[j] / rho0 * (1.0 + 0.2 * ratio ** 4) * pf[k]
-            gx += f * x_ij
-            gy += f * y_ij
         speed = np.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2)
         d = coefficient * h * speed * dt
-        sx = -d * gx
-        sy = -d * gy
+        sx = -d * grad_c[i, 0]
+        sy = -d * grad_c[i, 1]
         if near_surface[i]:
             nx = normal[i, 0]
             ny = normal[i, 1]
