@@ -338,17 +338,27 @@ class Simulation:
                 self.owned = Owned(**{k: arrays[k] for k in STATE})
                 self.solver.restore(attrs["solver"], csr)
             else:
-                # every rank reads every file but keeps only its window's particles (O(N/P) memory
-                # beyond one file); the slabs are then cut by work and the particles migrate
+                # each rank reads the files of the old slabs that reach its window (with a margin
+                # for particles that strayed from their slab since the last migration) and keeps
+                # the window's particles: O(N/P) reading and memory; the slabs are then cut by work
                 window = self._start_window()
+                old_cuts = np.array(g["cuts"])
+                reach = 4.0 * self.h
                 parts = []
                 for r in range(info["n_ranks"]):
+                    if old_cuts[r] - reach >= window[1] or old_cuts[r + 1] + reach <= window[0]:
+                        continue
                     arrays = read_rank(folder, r, solver_state=False)[0]
                     keep = (arrays["x"][:, 0] >= window[0]) & (arrays["x"][:, 0] < window[1])
                     parts.append({k: arrays[k][keep] for k in STATE})
                     del arrays
                 self.owned = self._owned_from({k: np.concatenate([p[k] for p in parts]) for k in STATE})
                 self.steps_since_migration = 0
+                found = self.comm.allreduce(self.owned.n_local)
+                if found != self.n_fluid + self.n_boundary:
+                    raise RuntimeError(f"checkpoint {folder}: {found} particles read of "
+                                     f"{self.n_fluid + self.n_boundary}; a particle lay further than "
+                                     f"{reach:.3g} m outside its slab")
                 self.solver.restore({"setups": 0, "fallbacks": 0, "since_setup": None})
         return info
 

@@ -33,6 +33,14 @@ DEFAULTS = {
     # a warm start can make the initial residual tiny; relative divergence tests then misfire
     "ksp_divtol": "1e30",
     "ksp_initial_guess_nonzero": "true",
+    # the tolerance on the true residual |b - A p|, not PETSc's default preconditioned one, whose
+    # meaning moves with the preconditioner: with it, rtol 1e-8 left true residuals of 1e-7
+    # (Zhou & Teng, median of 40 steps: 9.5e-8 with the older GAMG options, 1.9e-7 with those
+    # below), and the GAMG options alone moved the Zhou & Teng g2 crest by 0.7 mm and its R^2
+    # from 0.70 to 0.64 (validate --quick). On the true residual (5e-9 measured) the two option
+    # sets give R^2 0.82 and 0.78 and crests within 0.12 mm; it costs 15.1 iterations instead of
+    # 11.6 on the 20k dam break
+    "ksp_norm_type": "unpreconditioned",
     # GAMG tuned on the 20k dam break (bench, 2 ranks): no aggressive (squared-graph)
     # coarsening on the first level, whose graph product was 40 % of the set-up, and one
     # smoothing sweep per level; with the preconditioner kept 10 steps the solve fell from
