@@ -12,7 +12,7 @@ particles exist). Figures also go to a JSON file (default ``bench_results/bench_
 With ``--end-time`` it runs ``--case`` from its start to T instead (no snapshots, gauges or
 checkpoints: the time loop alone, after a JIT warm-up on a coarser copy) and reports the time to
 solution in wall seconds per simulated second, with the phase split (default JSON
-``bench_results/time_<case>_<ranks>ranks.json``). Every JSON holds the machine's core count and
+``bench_results/time_<case>_<dx in mm>mm_<ranks>ranks.json``). Every JSON holds the machine's core count and
 processor model.
 """
 from __future__ import annotations
@@ -181,7 +181,7 @@ def time_to_solution(base_case, args, comm):
               f"{sim.step_count} steps, {res['particle_steps_per_second']:.3g} particle-steps/s, "
               f"PPE {res['ppe_iterations_mean']:.1f} iterations")
         print("   phases (s, slowest rank): " + ", ".join(f"{k} {v:.2f}" for k, v in phases.items()))
-        out = Path(args.json or f"bench_results/time_{case.name}_{size}ranks.json")
+        out = Path(args.json or f"bench_results/time_{case.name}_{case.spacing_m * 1e3:g}mm_{size}ranks.json")
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({**machine(), "results": [res]}, indent=2) + "\n")
         print(f"written {out}")

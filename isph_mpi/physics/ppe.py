@@ -141,7 +141,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
         ``k p_surface_i`` on its right-hand side, which pulls its pressure towards the surface
         pressure: the Skillen et al. (2013) transition, applied as a diagonal term rather than
         by scaling the row, so that the matrix stays symmetric positive definite.
-    pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.kernels.pair_kernels`).
+    pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.neighbours.build_pairs`).
 
     Returns
     -------
