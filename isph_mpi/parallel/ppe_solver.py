@@ -39,7 +39,9 @@ DEFAULTS = {
     # below), and the GAMG options alone moved the Zhou & Teng g2 crest by 0.7 mm and its R^2
     # from 0.70 to 0.64 (validate --quick). On the true residual (5e-9 measured) the two option
     # sets give R^2 0.82 and 0.78 and crests within 0.12 mm; it costs 15.1 iterations instead of
-    # 11.6 on the 20k dam break
+    # 11.6 on the 20k dam break. With it, on Heinrich at 2 cm to 3 s (2 ranks), the options below
+    # stay the fastest tried: PPE 31 s (21.5 iterations) against 36 s with the preconditioner
+    # rebuilt every 3 steps, 40 s with two smoothing sweeps, 37 s with aggressive coarsening
     "ksp_norm_type": "unpreconditioned",
     # GAMG tuned on the 20k dam break (bench, 2 ranks): no aggressive (squared-graph)
     # coarsening on the first level, whose graph product was 40 % of the set-up, and one
