@@ -146,16 +146,22 @@ def all_wall_particles(walls, dx, n_layers):
     return acc
 
 
+def lattice_columns(x0, x1, dx, window=(-np.inf, np.inf)):
+    """x of the lattice columns of a box from ``x0`` to ``x1`` (centres dx/2 in from its sides),
+    those with ``window[0] <= x < window[1]`` (one rank's share at start-up)."""
+    nx = int(math.floor((x1 - x0) / dx + 1e-9))
+    xs = x0 + (np.arange(nx) + 0.5) * dx
+    return xs[(xs >= window[0]) & (xs < window[1])]
+
+
 def water_particles(water_boxes, walls, dx, exclude=None, window=(-np.inf, np.inf)):
     """Fluid particles (m) on a lattice filling the water boxes on the fluid side of the walls;
     only the lattice columns with ``window[0] <= x < window[1]`` (one rank's share at start-up)."""
     out = []
     for wat in water_boxes:
         x0, x1, y0, y1 = wat.box_m
-        nx = int(math.floor((x1 - x0) / dx + 1e-9))
         ny = int(math.floor((y1 - y0) / dx + 1e-9))
-        xs = x0 + (np.arange(nx) + 0.5) * dx
-        xs = xs[(xs >= window[0]) & (xs < window[1])]
+        xs = lattice_columns(x0, x1, dx, window)
         # rows hang from the water's top, the top row dx/2 below it, so that the still surface is
         # where the box says whatever the depth (a depth that is no multiple of dx, 0.35 m at
         # 4 mm, put it dx/2 low: half the height of the Zhou & Teng waves)

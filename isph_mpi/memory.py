@@ -20,10 +20,11 @@ Memory (measured on the 2-core development machine, see :data:`RUN_BYTES_PER_PAR
 two constants after it; each rounded up) is the sum of
 
 * the run itself: ``RUN_BYTES_PER_PARTICLE`` per particle, over all ranks together;
-* the start-up transient: every rank generates the whole lattice of every water box before it
-  keeps its own slab, ``STARTUP_BYTES_PER_POINT`` per lattice point on each rank; all ranks are
-  assumed to be on this machine (for a run across several machines, ``--max-memory`` raises the
-  limit);
+* the start-up transient: ``STARTUP_BYTES_PER_POINT`` per lattice point of every water box,
+  counted on each rank. Each rank now makes only its own x window of the lattice
+  (``Simulation.initialise``), so this is an upper bound, the whole lattice on every rank (a
+  window is at most all of it); all ranks are assumed to be on this machine (for a run across
+  several machines, ``--max-memory`` raises the limit);
 * ``RANK_BASE_BYTES`` per rank: the interpreter with numpy, Numba, mpi4py and PETSc loaded.
 
 The limit is the memory the kernel says is available to new processes (``MemAvailable`` in
@@ -90,7 +91,7 @@ def _inclined_strip(case, box):
 
 
 def lattice_points(case):
-    """Lattice points of all water boxes (what every rank holds at start-up)."""
+    """Lattice points of all water boxes (the most a rank makes at start-up)."""
     dx = case.spacing_m
     return sum(math.floor((w.box_m[1] - w.box_m[0]) / dx + 1e-9) * math.floor((w.box_m[3] - w.box_m[2]) / dx + 1e-9)
                for w in case.water)

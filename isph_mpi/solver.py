@@ -130,8 +130,7 @@ def generate_particles(case, window=(-np.inf, np.inf)):
     if wave is not None:  # the crest above the still level, on the lattice of the water box under it
         from .wave import crest_particles
 
-        crest = crest_particles(wave, case.walls, dx)
-        fluid = np.concatenate([fluid, crest[(crest[:, 0] >= window[0]) & (crest[:, 0] < window[1])]])
+        fluid = np.concatenate([fluid, crest_particles(wave, case.walls, dx, window)])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     parts = [fluid, walls] + slide_pts
     x = np.concatenate(parts)
@@ -185,7 +184,7 @@ class Simulation:
         self.nu = case.kinematic_viscosity_m2_s
         self.nu_t_max = 0.0  # largest eddy viscosity of the last step (fluid.turbulence = "sps")
         self.g = np.array(case.gravity_m_s2)
-        self.radius = 2.0 * self.h
+        self.w_dx = w(self.dx, self.h, self.kernel)  # W at one spacing (the shifting's anti-clustering term)
         # Particles migrate only when one has strayed more than `stray_margin` out of its slab
         # (or every `migrate_every` steps): between migrations the owned set and its order are
         # fixed, so the PPE preconditioner can be reused (see PPESolver). The halo reaches the
@@ -261,9 +260,8 @@ class Simulation:
         for box in [w.box_m for w in self.case.water] + (
                 [self.case.initial_wave.water_box_m] if self.case.initial_wave is not None else []):
             x0, x1, y0, y1 = box
-            nx = int(math.floor((x1 - x0) / self.dx + 1e-9))
-            cols.append(x0 + (np.arange(nx) + 0.5) * self.dx)
-            rows.append(np.full(nx, max(y1 - y0, self.dx)))
+            cols.append(geometry.lattice_columns(x0, x1, self.dx))
+            rows.append(np.full(len(cols[-1]), max(y1 - y0, self.dx)))
         edges = np.full(self.size + 1, np.inf)
         edges[0] = -np.inf
         cols = np.concatenate(cols) if cols else np.zeros(0)
@@ -501,7 +499,7 @@ class Simulation:
             # shifting's concentration gradient
             (rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight, s.div_u, s.grad_u_star,
              s.grad_c) = density_geometry(s.xs_all, s.vs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, s.pw, s.pf, rho0,
-                                          c.free_surface_threshold, c.surface_transition, w(self.dx, self.h, self.kernel))
+                                          c.free_surface_threshold, c.surface_transition, self.w_dx)
             s.rho = rho_fluid_star + s.rho_wall_n
             s.rho[~s.fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0

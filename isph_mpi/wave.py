@@ -79,16 +79,15 @@ def velocity(wave, points, g):
     return v
 
 
-def crest_particles(wave, walls, dx):
+def crest_particles(wave, walls, dx, window=(-np.inf, np.inf)):
     """Lattice points above the still level under ``eta(x)`` (module docstring), on the fluid
     side of the walls (at least dx/2 from them, as the still water's lattice), over the x range
-    of the water box under the crest and on its columns."""
+    of the water box under the crest and on its columns (those in ``window``)."""
     from . import geometry
 
     x0, x1 = wave.water_box_m[:2]
     still_level = wave.still_level_m
-    nx = int(math.floor((x1 - x0) / dx + 1e-9))
-    xs = x0 + (np.arange(nx) + 0.5) * dx
+    xs = geometry.lattice_columns(x0, x1, dx, window)
     eta = elevation(wave, xs)
     rows = np.floor(eta / dx + 0.5).astype(int)  # row centres (k + 1/2) dx below eta
     if rows.max(initial=0) == 0:

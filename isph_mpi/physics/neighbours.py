@@ -19,11 +19,12 @@ of the start-up stays local enough.
 import numba as nb
 import numpy as np
 
+from .kernels import dw, w
+
 #: cells per search radius of the step's lists (build_pairs); other queries use 1 (below)
 CELLS_PER_RADIUS = 3
+#: the most cells per particle of a query's grid (see query_neighbour_lists)
 MAX_CELLS_PER_PARTICLE = 16
-
-from .kernels import dw, w
 
 
 @nb.njit(cache=True)
