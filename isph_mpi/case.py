@@ -126,6 +126,8 @@ class Case:
     max_speed_m_s: float
     push_out: bool
     wall_no_penetration: bool
+    collision_distance: float
+    collision_restitution: float
     artificial_viscosity: float
     fast_speed_m_s: float
     # geometry
@@ -279,6 +281,11 @@ SCHEMA = {
         "wall_no_penetration": (bool, False, None,
                                 "true (fluid closer than dx to a wall or slide particle loses its approaching normal "
                                 "velocity) or false"),
+        "collision_distance": (float, 0.85, lambda v: 0 <= v < 1,
+                               "r_c / dx in [0, 1) below which approaching pairs collide inelastically, e.g. 0.85, "
+                               "or 0 for none"),
+        "collision_restitution": (float, 0.2, lambda v: 0 <= v <= 1,
+                                  "a coefficient of restitution in [0, 1] for the collisions, e.g. 0.2"),
         "push_out": (bool, False, None,
                      "true (safety valve: put fluid found behind a wall or inside a slide back) or false"),
         "fast_speed_m_s": (float, 0.0, _nonneg,
@@ -673,7 +680,8 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
         clamp_negative_pressure=s["clamp_negative_pressure"], max_speed_m_s=s["max_speed_m_s"],
-        push_out=s["push_out"], wall_no_penetration=s["wall_no_penetration"], artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
+        push_out=s["push_out"], wall_no_penetration=s["wall_no_penetration"],
+        collision_distance=s["collision_distance"], collision_restitution=s["collision_restitution"], artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],

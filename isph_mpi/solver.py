@@ -5,7 +5,8 @@ One step (docs/method.md §3), as :meth:`Simulation.step` reads:
 1. migrate particles to the slab that owns them (recut slabs when unbalanced)
 2. halo exchange at r^n, neighbour lists at r^n
 3. predictor  u* = u^n + dt (g + nu lap u^n),  r* = r^n + dt u*      (fluid; nu + nu_t with
-   fluid.turbulence = "sps", nu_t from u^n and exchanged with the halo)
+   fluid.turbulence = "sps", nu_t from u^n and exchanged with the halo); then inelastic
+   collisions of approaching close pairs change u* (physics/collision.py)
 4. halo refresh of r*, u*; neighbour lists at r*
 5. density rho*, free surface, kernel correction at r*
 6. PPE rows (owned, global column ids) -> one PETSc KSP solve for p^{n+1}
@@ -28,6 +29,7 @@ from mpi4py import MPI
 
 from . import geometry
 from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
+from .physics.collision import collision_velocity_change
 from .physics.density import density_geometry, density_split, near_free_surface
 from .physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
 from .physics.neighbours import build_pairs
@@ -200,6 +202,7 @@ class Simulation:
         self.fast_speed = case.fast_speed  # m/s, once: it depends on the case's water boxes only
         self.clamped = 0  # fluid particle-steps whose negative pressure was clamped to 0
         self.no_penetration = 0  # fluid particle-steps changed by the kinematic wall condition
+        self.collisions = 0  # fluid particle-steps changed by the collision model
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -293,6 +296,7 @@ class Simulation:
             "fast_steps": self.comm.allreduce(self.fast_steps),
             "clamped": self.comm.allreduce(self.clamped),
             "no_penetration": self.comm.allreduce(self.no_penetration),
+            "collisions": self.comm.allreduce(self.collisions),
             "nu_t_max": self.comm.allreduce(self.nu_t_max, op=MPI.MAX),  # the next dt's viscous limit
             "cuts": [float(c) for c in self.cuts],
             "ppe_iterations": [int(i) for i in self.ppe_iterations],
@@ -321,6 +325,7 @@ class Simulation:
             self.fast_steps = g.get("fast_steps", 0) if self.rank == 0 else 0
             self.clamped = g.get("clamped", 0) if self.rank == 0 else 0
             self.no_penetration = g.get("no_penetration", 0) if self.rank == 0 else 0
+            self.collisions = g.get("collisions", 0) if self.rank == 0 else 0
             self.nu_t_max = g.get("nu_t_max", 0.0)
             self.ppe_iterations = list(g["ppe_iterations"])
             self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
@@ -452,7 +457,8 @@ class Simulation:
         s.ptr, s.idx = ptr, idx
 
     def _predict(self, s):
-        """3. u* = u^n + dt (g + nu lap u^n), r* = r^n + dt u* (slides: their own motion)."""
+        """3. u* = u^n + dt (g + nu lap u^n) and the collisions of close pairs, r* = r^n + dt u*
+        (slides: their own motion)."""
         o, c, T = self.owned, self.case, self.timers
         n, dt = o.n_local, s.dt
         nu_t_all = np.zeros(s.n_all)
@@ -475,6 +481,13 @@ class Simulation:
                 visc = np.zeros((n, 2))
             s.v_star = o.v.copy()
             s.v_star[s.fluid] += dt * (self.g + visc[s.fluid])
+            if c.collision_distance > 0:
+                # inelastic collisions of approaching close pairs at r^n (physics/collision.py);
+                # gravity cancels in the relative velocities, so u^n serves for u*
+                dv, changed = collision_velocity_change(s.x_all, s.v_all, s.m_all, s.kind_all, s.nw_all, s.ptr, s.idx, n,
+                                                        c.collision_distance * self.dx, c.collision_restitution)
+                s.v_star[s.fluid] += dv[s.fluid]
+                self.collisions += changed
             for sel, _, vel in s.slide_moves:
                 s.v_star[sel] = vel
             s.x_star = o.x + dt * s.v_star
@@ -601,7 +614,8 @@ class Simulation:
         n = self.owned.n_local
         with self.timers("shifting"):
             dr = shifting_displacement(s.grad_c, s.v_new, s.kind_all, s.near_surface, s.normal, n, self.h, self.dx,
-                                       s.dt, c.shifting_coefficient, c.shifting_max_fraction)
+                                       s.dt, c.shifting_coefficient, c.shifting_max_fraction, s.xs_all, s.nw_all, s.ptr,
+                                       s.idx)
             s.x_new += dr
             s.v_new += np.einsum("iab,ib->ia", s.grad_u_star, dr)
 

@@ -190,6 +190,9 @@ def health_rows(summary, end_s):
         Row("negative pressures clamped (particle-steps)", f"{summary['negative_pressure_clamped_particle_steps']}",
             "", ""),
     ]
+    if summary.get("collision_particle_steps"):
+        rows.append(Row("particle-steps changed by the collision model (solver.collision_distance)",
+                        str(summary["collision_particle_steps"]), "", ""))
     if summary.get("no_penetration_particle_steps"):
         rows.append(Row("particle-steps changed by the kinematic wall condition (solver.wall_no_penetration)",
                         str(summary["no_penetration_particle_steps"]), "", ""))

@@ -117,14 +117,18 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     with no speed limit, after 1.5 s at most 0.1 % of the fluid particles are faster than 3 m/s
     at any step (measured: 2 particles, 0.015 %), and the fluid volume is kept within 0.3 %
     (measured +0.03 %). The leading wave runs up the 15 deg beach by 9.5-17.5 cm at 1.8-2.4 s
-    and runs down again to less than 3 cm by 3 s (measured 1.2 cm).
+    and runs down again to less than 3 cm by 3 s (measured 1.9 cm).
 
     The largest run-up is a film's or a drop's, and the flow over the wedge is chaotic after
     1.5 s. Two builds whose sums differ only in round-off (kernels evaluated in the pair loops,
     or once per neighbour list) agree at the gauges to 7 um until 1 s, 0.7 mm at 1.5 s and
     41 mm at 3 s, and their largest run-up in runup.csv is 15.3 and 16.5 cm. Here, with the
     PPE's preconditioner options changed as well, this test measured 12.0 cm at 1.99 s before
-    and 15.0 cm at 2.20 s after. The band is that spread, not a tolerance on one figure."""
+    and 15.0 cm at 2.20 s after. The collision model (isph_mpi.physics.collision), which takes
+    energy out of the approaching pairs of the splash and of the film on the beach, lowered it:
+    9.5 cm at 2.12 s here, and 7.6-10.6 cm in runs of the case with its coefficients changed
+    (restitution 0.2 or 0.5, range 0.75 or 0.85 dx). The band is that spread, not a tolerance
+    on one figure."""
     sim = wedge_run[0]
     n_fluid = sim.global_counts()[0]
     worst = int(sim.fast_after_1_5.max())
@@ -137,7 +141,7 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     r = running_median(r)  # over 0.05 s: drops the one-sample spikes of a film or a drop on the beach
     k = int(np.argmax(np.where(ok, r, -np.inf)))
     print(f"largest run-up {r[k]:.3f} m at {t[k]:.2f} s; at 3 s {r[ok][-1]:.3f} m")
-    assert 0.095 < r[k] < 0.175 and 1.8 < t[k] < 2.4
+    assert 0.07 < r[k] < 0.175 and 1.8 < t[k] < 2.4
     assert r[ok][-1] < 0.03
 
 

@@ -6,6 +6,18 @@
 At and next to the free surface (free-surface particles and fluid particles with a free-surface
 neighbour) the component along the outward normal is removed (Lind et al. 2012, eq. 23), so the
 surface is not smeared. The shift is capped at ``max_shift`` (a fraction of dx) for robustness.
+
+Never towards a wall: a fluid particle closer than ``dx`` to a boundary particle (nearer the
+wall than the lattice's rest distance) loses the part of its shift along that boundary
+particle's normal into the wall or slide. Without this rule the tangential shift of a
+free-surface particle in a film on a wall, whose colour normal is tilted by a few degrees, moved
+it into the wall by about 0.01 dx a step with no normal velocity at all; nothing in the
+projection pushes back a particle that is already behind the wall line, so such particles ran
+along inside the wall layers. On the Koshizuka & Oka dam break (a/20, 1.5 s) 96 % of the 8,285
+wall-crossing particle-steps were such films, and a particle that rose inside the far wall
+stopped the run at 1.35 s. With the rule alone there are no crossings, but the jet that falls
+back from the wall then lands on the corner and the run goes unstable at 0.74 s; with the
+collision model (:mod:`isph_mpi.physics.collision`) as well it runs to 1.5 s.
 Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr_i``.
 """
 import numba as nb
@@ -13,7 +25,8 @@ import numpy as np
 
 
 @nb.njit(cache=True)
-def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift):
+def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift,
+                          x, wall_normal, nbr_ptr, nbr_idx):
     """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``grad_c`` is the
     concentration gradient of :func:`isph_mpi.physics.density.density_geometry` (its pass over
     the pairs), ``near_surface`` (owned, bool) :func:`isph_mpi.physics.density.near_free_surface`."""
@@ -31,6 +44,26 @@ def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx,
             dot = sx * nx + sy * ny
             sx -= dot * nx
             sy -= dot * ny
+        # never towards a wall or slide closer than dx (the lattice's rest distance to its first
+        # boundary layer): the part of the shift along the nearest boundary particle's normal
+        # into the boundary is removed
+        best = dx * dx
+        jb = -1
+        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+            j = nbr_idx[k]
+            if kind[j] == 0:
+                continue
+            ex = x[i, 0] - x[j, 0]
+            ey = x[i, 1] - x[j, 1]
+            r2 = ex * ex + ey * ey
+            if r2 < best:
+                best = r2
+                jb = j
+        if jb >= 0:
+            dot = sx * wall_normal[jb, 0] + sy * wall_normal[jb, 1]
+            if dot < 0.0:
+                sx -= dot * wall_normal[jb, 0]
+                sy -= dot * wall_normal[jb, 1]
         s = np.sqrt(sx * sx + sy * sy)
         cap = max_shift * dx
         if s > cap:
