@@ -542,7 +542,9 @@ class Simulation:
         moves the gauges by 3.3 / 1.8 / 0.8 mm to 1.5 s with ``time_scale`` and 2.3 / 1.5 / 0.8 mm
         with ``per_step``, and both halved-step runs go unstable at t = 2.2 s (spray, the step
         collapsing below 1e-8 s). The density term is not what makes the splash depend on the
-        step, so the default stays ``per_step``.
+        step, so the default stays ``per_step``. (Those runs predate the collision model; with it,
+        CFL 0.1 at 2 cm runs to 3 s, and its gauges differ from CFL 0.2 by 2.0 / 1.4 / 0.8 mm
+        RMS to 1.5 s and 8.2 / 2.3 / 1.7 mm to 3 s.)
         """
         c = self.case
         if c.density_relaxation == "none":
