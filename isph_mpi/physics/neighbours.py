@@ -94,6 +94,25 @@ def build_pairs(x, n_query, n_all, h, kernel, size_hint):
     return ptr, idx, pw, pf
 
 
+@nb.njit(cache=True, inline="always")
+def nearest_boundary(px, py, x, kind, nbr_ptr, nbr_idx, i, r_max):
+    """Index of the boundary (wall or slide) particle of ``i``'s list nearest to the point
+    ``(px, py)`` and closer than ``r_max``, or -1."""
+    best = r_max * r_max
+    jb = -1
+    for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
+        j = nbr_idx[k]
+        if kind[j] == 0:
+            continue
+        ex = px - x[j, 0]
+        ey = py - x[j, 1]
+        r2 = ex * ex + ey * ey
+        if r2 < best:
+            best = r2
+            jb = j
+    return jb
+
+
 @nb.njit(cache=True)
 def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radius=1):
     """CSR lists of the particles among the first ``n_all`` of ``x`` within ``radius`` of each of

@@ -34,6 +34,8 @@ option for the cases where crossings matter more (a jet that would leave through
 """
 import numba as nb
 
+from .neighbours import nearest_boundary
+
 
 @nb.njit(cache=True)
 def remove_wall_approach(x_old, x_new, v_new, xb, vb, kind, normal, nbr_ptr, nbr_idx, n_local, dx, dt):
@@ -48,18 +50,7 @@ def remove_wall_approach(x_old, x_new, v_new, xb, vb, kind, normal, nbr_ptr, nbr
     for i in range(n_local):
         if kind[i] != 0:
             continue
-        best = dx * dx
-        jb = -1
-        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            j = nbr_idx[k]
-            if kind[j] == 0:
-                continue
-            ex = x_new[i, 0] - xb[j, 0]
-            ey = x_new[i, 1] - xb[j, 1]
-            r2 = ex * ex + ey * ey
-            if r2 < best:
-                best = r2
-                jb = j
+        jb = nearest_boundary(x_new[i, 0], x_new[i, 1], xb, kind, nbr_ptr, nbr_idx, i, dx)
         if jb < 0:
             continue
         nx = normal[jb, 0]

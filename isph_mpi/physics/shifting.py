@@ -23,6 +23,8 @@ Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr
 import numba as nb
 import numpy as np
 
+from .neighbours import nearest_boundary
+
 
 @nb.njit(cache=True)
 def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift,
@@ -47,18 +49,7 @@ def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx,
         # never towards a wall or slide closer than dx (the lattice's rest distance to its first
         # boundary layer): the part of the shift along the nearest boundary particle's normal
         # into the boundary is removed
-        best = dx * dx
-        jb = -1
-        for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
-            j = nbr_idx[k]
-            if kind[j] == 0:
-                continue
-            ex = x[i, 0] - x[j, 0]
-            ey = x[i, 1] - x[j, 1]
-            r2 = ex * ex + ey * ey
-            if r2 < best:
-                best = r2
-                jb = j
+        jb = nearest_boundary(x[i, 0], x[i, 1], x, kind, nbr_ptr, nbr_idx, i, dx)
         if jb >= 0:
             dot = sx * wall_normal[jb, 0] + sy * wall_normal[jb, 1]
             if dot < 0.0:
