@@ -571,6 +571,11 @@ class Simulation:
             s.p = np.zeros(n)
             # no tension: gauge pressure below 0 would pull particles together (tensile
             # instability); an impact that rebounds made -14 kPa pockets and blew up without this
+            # before the collision model. With it, every quick validation case runs through
+            # with the clamp off as well (volume: Koshizuka & Oka -0.5 % against +0.9 %, Buchner
+            # -0.4 / -0.5 %, Lobovsky +0.2 / -0.0 %, 1 m x 2 m -0.9 / -0.9 %; Heinrich 2 cm
+            # gauges within 0.3 mm to 1.5 s), but the probes get noisier (Lobovsky p1 peak 16
+            # against 4.9, Buchner plateau 0.16 against 0.20), so the default stays on
             if c.clamp_negative_pressure:
                 self.clamped += int(np.sum(p_fluid < 0.0))
                 p_fluid = np.maximum(p_fluid, 0.0)

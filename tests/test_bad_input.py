@@ -29,13 +29,13 @@ BAD = [
     ("negative_density", _edit("density_kg_m3 = 1000.0", "density_kg_m3 = -1000.0"), "fluid.density_kg_m3"),
     ("bad_kernel", _edit('kernel = "cubic_spline"', 'kernel = "gaussian"'), "particles.kernel"),
     ("bad_source", _edit("[domain]", '[solver]\nppe_source = "magic"\n\n[domain]'), "solver.ppe_source"),
-    ("water_outside_domain", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 1.9]"), "water"),
+    ("water_outside_domain", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 2.9]"), "water"),
     ("not_toml", "this is [not toml", "not valid TOML"),
     ("output_time_after_end", _edit("output_interval_s = 0.02", "output_interval_s = 0.02\noutput_times_s = [2.0]"),
      "time.output_times_s"),
     ("huge_spacing", _edit("spacing_m = 0.00365", "spacing_m = 0.5"), "particles.spacing_m"),
     ("cfl_out_of_range", _edit("cfl = 0.2", "cfl = 2.0"), "time.cfl"),
-    ("wall_point_not_pair", _edit("[0.0, 1.0], [0.0, 0.0]", "[0.0, 1.0], [0.0]"), "walls[0].points_m"),
+    ("wall_point_not_pair", _edit("[0.0, 2.0], [0.0, 0.0]", "[0.0, 2.0], [0.0]"), "walls[0].points_m"),
     # a text in another encoding (a Windows editor's UTF-16)
     ("case_not_utf8", BASE.encode("utf-16"), "not UTF-8 text"),
     # snapshots every 2 s of a 1.5 s run: the first and last only (0 says so)

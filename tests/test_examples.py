@@ -52,9 +52,9 @@ def test_ppe_not_converging_stops_the_run(tmp_path):
 def test_particle_leaving_the_domain_stops_the_run(tmp_path):
     """A floor without end walls: the water runs off its left end and falls out of the domain."""
     text = (ROOT / "runs" / "dambreak.toml").read_text()
-    for old, new in [("points_m = [[0.0, 1.0], [0.0, 0.0], [0.584, 0.0], [0.584, 1.0]]",
+    for old, new in [("points_m = [[0.0, 2.0], [0.0, 0.0], [0.584, 0.0], [0.584, 2.0]]",
                       "points_m = [[0.0, 0.0], [0.584, 0.0]]"),
-                     ("box_m = [-0.05, 0.634, -0.05, 1.6]", "box_m = [-0.05, 0.634, -0.1, 0.5]")]:
+                     ("box_m = [-0.05, 0.634, -0.05, 2.6]", "box_m = [-0.05, 0.634, -0.1, 0.5]")]:
         assert old in text, old
         text = text.replace(old, new)
     case = tmp_path / "no_end_walls.toml"
