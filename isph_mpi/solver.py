@@ -484,9 +484,10 @@ class Simulation:
             if c.collision_distance > 0:
                 # inelastic collisions of approaching close pairs at r^n (physics/collision.py);
                 # gravity cancels in the relative velocities, so u^n serves for u*
-                dv, changed = collision_velocity_change(s.x_all, s.v_all, s.m_all, s.kind_all, s.nw_all, s.ptr, s.idx, n,
-                                                        c.collision_distance * self.dx, c.collision_restitution)
-                s.v_star[s.fluid] += dv[s.fluid]
+                dv, changed = collision_velocity_change(s.x_all, s.v_all, s.m_all, s.kind_all, s.nw_all, s.ptr,
+                                                        s.idx, n, c.collision_distance * self.dx,
+                                                        c.collision_restitution)
+                s.v_star += dv  # zero for walls and slides
                 self.collisions += changed
             for sel, _, vel in s.slide_moves:
                 s.v_star[sel] = vel

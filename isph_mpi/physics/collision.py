@@ -1,4 +1,5 @@
-"""Inelastic collisions of approaching close pairs (``solver.collision_restitution``).
+"""Inelastic collisions of approaching close pairs (``solver.collision_distance``,
+``solver.collision_restitution``).
 
 A pair of particles closer than ``r_c = solver.collision_distance * dx`` whose distance is
 shrinking exchanges the part of its relative normal velocity that a collision with the
@@ -45,6 +46,8 @@ at the end; fluid particle-steps behind a wall line):
 import numba as nb
 import numpy as np
 
+from .neighbours import nearest_boundary
+
 
 @nb.njit(cache=True)
 def collision_velocity_change(x, v, m, kind, normal, nbr_ptr, nbr_idx, n_local, r_c, restitution):
@@ -58,21 +61,14 @@ def collision_velocity_change(x, v, m, kind, normal, nbr_ptr, nbr_idx, n_local, 
         if kind[i] != 0:
             continue
         hit = False
-        best = rc2
-        jb = -1
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            if j == i:
+            if j == i or kind[j] != 0:
                 continue
             ex = x[j, 0] - x[i, 0]
             ey = x[j, 1] - x[i, 1]
             r2 = ex * ex + ey * ey
             if r2 >= rc2 or r2 == 0.0:
-                continue
-            if kind[j] != 0:
-                if r2 < best:
-                    best = r2
-                    jb = j
                 continue
             r = np.sqrt(r2)
             ex /= r
@@ -84,6 +80,7 @@ def collision_velocity_change(x, v, m, kind, normal, nbr_ptr, nbr_idx, n_local, 
             dv[i, 0] += c * ex
             dv[i, 1] += c * ey
             hit = True
+        jb = nearest_boundary(x[i, 0], x[i, 1], x, kind, nbr_ptr, nbr_idx, i, r_c)
         if jb >= 0:
             nx = normal[jb, 0]
             ny = normal[jb, 1]
