@@ -12,13 +12,29 @@ owned and halo particles, and the results are combined with one reduction.
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the
   beach from the beach's lower end.
-* Pressure probe at a point ``x_p`` (on a wall): the kernel (Shepard) average over the fluid
-  particles within 2h of the point, each particle's pressure carried to the point hydrostatically,
-  ``p(x_p) = max(sum_j W_pj (p_j + rho0 g . (x_p - x_j)) / sum_j W_pj, 0)`` (the wall-pressure
-  extrapolation of Adami et al. 2012 for a wall at rest, clamped at 0 as wall pressures are in
-  PySPH's SISPH: a thin sheet below the point would otherwise extrapolate to suction); 0 (the
-  air) where no fluid particle is within 2h. Sampled every ``probes.interval_s`` into
-  ``pressure.csv`` (Pa).
+* Pressure probe at a point ``x_p`` (on a wall or in the water): the kernel (Shepard) average
+  over the fluid particles within 2h of the point of each particle's pressure carried to the
+  point along its own pressure gradient, the one the last corrector applied,
+  ``p(x_p) = max(sum_j W_pj (p_j + grad p_j . (x_p - x_j)) / sum_j W_pj, 0)`` at the step's end
+  positions (before shifting), clamped at 0 as wall pressures are in PySPH's SISPH (a thin
+  sheet below the point would otherwise extrapolate to suction); 0 (the air) where no fluid
+  particle is within 2h. Before the first step (water at rest) ``grad p_j = rho0 g``. Each rank
+  sums over its owned particles and one reduction combines them, so a probe reads the same
+  on any rank count. Sampled every ``probes.interval_s`` into ``pressure.csv`` (Pa).
+
+  Measured on the Buchner dam break (H/30) against the far-wall force that the water's momentum
+  balance needs (-dP_x/dt plus the left wall's push), the probe's definition integrated up the
+  wall gives 0.81 of it over the impact (t sqrt(g/H) = 2.55-3.3) and 0.89 after it (3.5-5);
+  the collision model's wall impulses (physics/collision.py) carry part of the rest and no
+  pressure (without them the run goes unstable at 0.89 s, so the split is not measured). Tried and replaced: (1) the hydrostatic carry ``grad p_j = rho0 g`` (Adami et
+  al. 2012's wall pressure for a wall at rest) after the first step too: 0.67 and 0.89 of the
+  force; it misses the normal gradient that decelerates the water in an impact, and the probe
+  at 0.2 H read a plateau of 0.20 rho g H (0.34 with the gradient; measured 0.687). (2) The
+  PPE's own Neumann extension to the wall (with ``u*``, the pressure that would stop the
+  water's approach in one step): 1.39 and 0.99 of the force. Where the projection stops a
+  particle only in part (free-surface rows, whose pressure is given), it reads the pressure
+  that was not applied: on the Lobovsky dam break the thin front's first touch gave
+  31 rho g H at p1 (measured 2.84).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
@@ -91,11 +107,10 @@ class Monitors:
         probes_due = bool(c.probes) and (force or sim.t >= self.next_probe_t - 1e-12)
         series_due = force or self.due()
         halo = None
-        if probes_due or (series_due and (c.gauges or c.runup_beach_m)):
-            # one halo exchange for everything sampled at this step
-            halo = sim.with_halo(extra=[self._pressure_less_hydrostatic()] if probes_due else [])
+        if series_due and (c.gauges or c.runup_beach_m):
+            halo = sim.with_halo()
         if probes_due:
-            values = self.probes(halo)
+            values = self.probes()
             if self.comm.Get_rank() == 0 and self.files:
                 self._line("pressure.csv", [f"{sim.t:.6f}"] + [f"{v:.6g}" for v in values])
             while self.next_probe_t <= sim.t + 1e-12:
@@ -143,31 +158,29 @@ class Monitors:
         self.files = {}
 
     # ---------------------------------------------------------------------------------------
-    def _pressure_less_hydrostatic(self):
-        """Each owned particle's pressure less its hydrostatic part, so that one Shepard average
-        per point carries every particle's pressure to the point along g."""
-        sim = self.sim
-        return sim.owned.p - sim.rho0 * (sim.owned.x @ sim.g)
-
-    def probes(self, halo=None):
-        """Pressure (Pa) at each probe point (module docstring), the same on every rank.
-        ``halo``: :meth:`Simulation.with_halo` with :meth:`_pressure_less_hydrostatic` as its
-        extra field, if the caller has it already."""
-        from .physics.indicator import shepard_average
+    def probes(self):
+        """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
+        from .physics.indicator import _fluid_sums
+        from .physics.neighbours import query_neighbour_lists
 
         sim = self.sim
-        if halo is None:
-            halo = sim.with_halo(extra=[self._pressure_less_hydrostatic()])
-        x_all, _, k_all, p_all = halo
-        pts = np.array([pr.point_m for pr in self.case.probes])
-        mine = self._mine(pts[:, 0])
-        out = np.zeros(len(pts))
-        if mine.any():
-            avg = shepard_average(pts[mine], x_all, p_all[:, None], k_all, sim.h, sim.kernel)[:, 0]
-            out[mine] = np.where(np.isfinite(avg), np.maximum(avg + sim.rho0 * (pts[mine] @ sim.g), 0.0), 0.0)
-        res = np.empty_like(out)
-        self.comm.Allreduce(out, res, op=MPI.SUM)
-        return res
+        o = sim.owned
+        if sim.last_pressure_field is None:
+            x, p, grad_p = o.x, o.p, np.broadcast_to(sim.rho0 * sim.g, o.x.shape)
+        else:
+            x, p, grad_p = sim.last_pressure_field
+        pts = np.ascontiguousarray([pr.point_m for pr in self.case.probes], dtype=np.float64)
+        # p_j + grad p_j . (x_p - x_j) = (p_j - grad p_j . x_j) + grad p_j . x_p: three sums per point
+        values = np.column_stack([p - np.einsum("ij,ij->i", grad_p, x), grad_p])
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        ptr, idx = query_neighbour_lists(pts, x, len(x), 2.0 * sim.h)
+        sw, swv = _fluid_sums(pts, x, np.ascontiguousarray(values), o.kind, ptr, idx, sim.h, sim.kernel)
+        local = np.column_stack([sw, swv])
+        total = np.empty_like(local)
+        self.comm.Allreduce(local, total, op=MPI.SUM)
+        sw, num = total[:, 0], total[:, 1] + total[:, 2] * pts[:, 0] + total[:, 3] * pts[:, 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(sw > 0.0, np.maximum(num / sw, 0.0), 0.0)
 
     def _mine(self, xs):
         """Which sample x positions lie in this rank's slab."""

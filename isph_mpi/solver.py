@@ -216,6 +216,9 @@ class Simulation:
 
         self.slides = [SlideMotion(sl, self.g) for sl in case.slides]
         self.slide_force = [(0.0, 0.0) for _ in case.slides]
+        # the owned particles' positions r^{n+1} (before shifting), p^{n+1} and the corrector's
+        # grad p of the last step, for the pressure probes (monitors.py); None before a step
+        self.last_pressure_field = None
         self.n_fluid = self.n_boundary = 0
         self._pairs_hint = 0  # the last neighbour list's size (+5 %), to size the next one
 
@@ -602,6 +605,7 @@ class Simulation:
             s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
             s.x_new = o.x.copy()
             s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
+            self.last_pressure_field = (s.x_new.copy(), s.p, gp)
             s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
                                     n, s.pw, rho0)
             for sel, _, _ in s.slide_moves:

@@ -71,9 +71,10 @@ def test_conservation(tank):
 
 
 def test_wall_probes_read_the_hydrostatic_pressure(tank):
-    """Probes on the tank's right wall (and one on the floor) read rho0 g (H - y): the kernel
-    average carries each particle's pressure to the wall point along g (isph_mpi.monitors).
-    Within 1 Pa (measured 0.3 Pa: 1e-4 of rho0 g H); a probe above the water reads 0."""
+    """Probes on the tank's right wall (and one on the floor) read rho0 g (H - y) after 2 s of
+    steps: the kernel average carries each particle's pressure to the wall point along the
+    gradient the last corrector applied (isph_mpi.monitors), rho0 g in still water. Within 1 Pa
+    (measured 0.3 Pa: 1e-4 of rho0 g H); a probe above the water reads 0."""
     from isph_mpi.case import Probe
     from isph_mpi.monitors import Monitors
 
@@ -87,3 +88,29 @@ def test_wall_probes_read_the_hydrostatic_pressure(tank):
     print("probes", np.round(p, 1), "exact", exact)
     assert np.all(err < 1.0), err
     assert p[-1] == 0.0
+
+
+def test_probes_carry_the_pressure_along_its_gradient(tank):
+    """A linear pressure field that is not hydrostatic (the wall-normal gradient of an impact,
+    3 rho0 g towards the right wall, over the hydrostatic one) is read exactly at points on the
+    walls, in a corner and in the water: the first-order carry is exact for a linear field
+    however the kernel is truncated, and each rank's owned sums combine to the same value on any
+    rank count."""
+    from isph_mpi.case import Probe
+    from isph_mpi.monitors import Monitors
+
+    sim = tank["sim"]
+    saved = sim.last_pressure_field
+    grad = np.array([3.0 * RHO0 * G, -RHO0 * G])
+    p0 = 5000.0
+    x = sim.owned.x.copy()
+    sim.last_pressure_field = (x, p0 + x @ grad, np.tile(grad, (len(x), 1)))
+    pts = [(1.0, 0.3), (1.0, 0.0), (0.0, 0.5), (0.5, 0.0), (0.4, 0.6)]
+    try:
+        sim.case.probes = tuple(Probe(f"q{k}", pt) for k, pt in enumerate(pts))
+        p = Monitors(sim, None).probes()
+    finally:
+        sim.last_pressure_field = saved
+    exact = np.maximum(p0 + np.array(pts) @ grad, 0.0)
+    print("probes", np.round(p, 3), "exact", exact)
+    assert np.allclose(p, exact, rtol=0, atol=1e-6 * RHO0 * G * H)
