@@ -265,7 +265,12 @@ def surface_pressure(normal, gravity, fs, weight, kind, n_local, rho0, depth):
     impact jet does not sit at 0 next to neighbours at several kPa). On the Koshizuka & Oka dam
     break the fastest particle after the far-wall impact went from 6.7 to 5.9 m/s (the front
     arrives at 2.7 m/s), and fluid behind the wall line rose from 0 to 5,400 particle-steps by
-    0.5 s: not the cause of the fast jet. Rows in the surface transition
+    0.5 s: not the cause of the fast jet. Tried again with the collision model and the wall-aware
+    shifting, as ``rho0 max(-(g - a_i) . n_i, 0) dx/2`` for every surface row (so that a jet
+    turning at a wall keeps its centripetal pressure at its face): the Buchner probe's plateau
+    fell from 0.34 to 0.28 rho g H, the Lobovsky p1 peak rose from 5.4 to 9.8, and the fluid
+    volume change went from -0.4 % to -1.6 % (Buchner) and from -0.01 % to -1.9 % (Lobovsky).
+    Rows in the surface transition
     (``weight < 1``) get the same value, the pressure their penalty pulls towards.
     """
     out = np.zeros(n_local)
