@@ -313,7 +313,12 @@ def slide_particles(slide, dx, n_layers):
     wall rows), kept inside the polygon within ``n_layers`` dx of the outline; for a sampled
     curve (many short faces, where face layers come out ragged) and a thin body on an incline.
     Tried and withdrawn: an extra layer dx/2 inside a curved face on top of the lattice (the
-    Zhou & Teng flow broke up by t = 0.2 s instead of 0.45 s)."""
+    Zhou & Teng flow broke up by t = 0.2 s instead of 0.45 s). One more particle on the bisector
+    of each acute vertex of a layered slide, where the face rows leave the 1.58 dx nearest the
+    tip of a 45 degree corner empty: it kept the fluid out of the Heinrich wedge's leading tip
+    (wall crossings 990 -> 0 at 2 cm, 2.7e-5 -> 0 per particle-step at 1 cm), but an immersed
+    wedge held at rest then felt +8.7 % of its buoyancy too much and 57 N/m sideways at 2 cm
+    (+0.7 % and 3 N/m without it; +14.4 % with the tip particle's normal on the bisector)."""
     outline = slide_outline(slide)
     if getattr(slide, "fill", "layers") == "lattice":
         poly = np.asarray(slide.polygon_m, dtype=float)

@@ -199,17 +199,19 @@ def _buoyancy(comm, t_end):
 def test_buoyancy_of_a_slide_at_rest(comm):
     """A wedge held at rest (table motion, s = 0) in still water: the fluid force is rho0 g V up.
 
-    The face pressure is extrapolated from the fluid within 2h (first order): measured -4.7 %
-    at dx = 2 cm and +3.3 % at dx = 1 cm after 0.02 s, hence 6 % here at 2 cm."""
+    The face pressure is extrapolated from the fluid within 2h (first order): measured +0.7 %
+    (and 3 N/m sideways) at dx = 2 cm and +0.5 % at dx = 1 cm after 0.02 s, hence 2 % here at
+    2 cm."""
     fx, fy, b = _buoyancy(comm, 0.02)
-    assert fy == pytest.approx(b, rel=0.06), (fx, fy, b)
-    assert abs(fx) < 0.08 * b
+    assert fy == pytest.approx(b, rel=0.02), (fx, fy, b)
+    assert abs(fx) < 0.01 * b
 
 
 def test_buoyancy_stays_after_a_tenth_of_a_second(comm):
-    """The still water around the wedge stays still: the same force after 0.1 s."""
+    """The still water around the wedge stays still: the same force after 0.1 s (measured
+    -0.05 % and 0.5 N/m sideways at dx = 2 cm)."""
     fx, fy, b = _buoyancy(comm, 0.1)
-    assert fy == pytest.approx(b, rel=0.06) and abs(fx) < 0.08 * b
+    assert fy == pytest.approx(b, rel=0.01) and abs(fx) < 0.01 * b
 
 
 def test_lncosh_brakes_to_rest_at_the_stop():
