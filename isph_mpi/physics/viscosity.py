@@ -9,6 +9,14 @@ Eddy viscosity (``fluid.turbulence = "sps"``): the sub-particle-scale model of G
 Sakai (2001) and Lo & Shao (2002) in its eddy-viscosity form, ``nu_t,i = (C_s dx)^2 |S_i|`` with
 ``|S| = sqrt(2 S:S)`` from the SPH velocity gradient; a pair uses
 ``nu + (nu_t,i + nu_t,j)/2`` in the operator above (a wall has ``nu_t = 0``).
+
+The eddy viscosity of a fluid particle next to a wall also acts on its wall pairs, and there it
+is the film's friction: on the BP04 beach (d/20) it holds the run-up to R/d 0.434 (laboratory
+0.546). Tried: wall pairs with the laminar ``nu`` only (as a Van Driest damping would give), and
+no eddy viscosity at all. The largest run-up rose to 0.91 and 0.61 d, but only as one-sample
+excursions of a thin film (10 and 8 jumps of more than 0.05 d between samples over
+t/T = 30-45, none with the model as it is); the median run-up over that time stayed 0.35-0.38 d
+(raw monitor readings) in all three, and 401 wall crossings appeared (29 laminar). Kept as is.
 """
 import numba as nb
 import numpy as np
