@@ -64,7 +64,12 @@ incompressible flow (Cooker & Peregrine 1995: logarithmic for a flat face), and 
 the fastest particle of the 1 m x 2 m case at 0.70 s rises from 14.8 to 18.5 m/s, by about
 (2 U / pi) ln 2 = 3.1-3.7 m/s for the surge's arrival speed U = 7.1-8.4 m/s at the two spacings. PySPH 1.0b2 on the same case at 2 cm gives the same spike: its standard weakly compressible
 dam-break scheme (WCSPH, alpha = 0.1, fixed step 0.125 h/c0) 11.5 m/s at 0.70 s and up to 62
-particles above 8.9 m/s at 0.80 s; its EDAC scheme 12.7 m/s and 99.
+particles above 8.9 m/s at 0.80 s; its EDAC scheme 12.7 m/s and 99. Measured again with the
+collision model (2 cm, 1 s): the symmetric form 87 particles above 8.9 m/s at 0.80 s (contact:
+96), but fluid volume -1.4 % (contact: -0.85 %), and on Buchner (H/30) -3.4 % (-0.4 %) with the
+probe's plateau at 0.15 (0.34). Traced step by step with the contact form, the tip particle
+arrives at 7.3 m/s and leaves up the wall at 11 m/s three steps (2 ms) later under a corner
+pressure of 52 kPa, twice rho0 U^2/2, while the fluid's total energy keeps falling.
 """
 import numba as nb
 import numpy as np
