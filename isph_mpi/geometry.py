@@ -318,7 +318,9 @@ def slide_particles(slide, dx, n_layers):
     tip of a 45 degree corner empty: it kept the fluid out of the Heinrich wedge's leading tip
     (wall crossings 990 -> 0 at 2 cm, 2.7e-5 -> 0 per particle-step at 1 cm), but an immersed
     wedge held at rest then felt +8.7 % of its buoyancy too much and 57 N/m sideways at 2 cm
-    (+0.7 % and 3 N/m without it; +14.4 % with the tip particle's normal on the bisector)."""
+    (+0.7 % and 3 N/m without it; +14.4 % with the tip particle's normal on the bisector, +2.3 %
+    with half a particle's mass). Massless, so that only the collision model and the shifting's
+    wall rule saw it, it kept the buoyancy but not the fluid out (1,424 crossings at 2 cm)."""
     outline = slide_outline(slide)
     if getattr(slide, "fill", "layers") == "lattice":
         poly = np.asarray(slide.polygon_m, dtype=float)
