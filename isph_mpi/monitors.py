@@ -160,8 +160,7 @@ class Monitors:
     # ---------------------------------------------------------------------------------------
     def probes(self):
         """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
-        from .physics.indicator import _fluid_sums
-        from .physics.neighbours import query_neighbour_lists
+        from .physics.indicator import carried_pressure, carried_pressure_sums
 
         sim = self.sim
         o = sim.owned
@@ -169,18 +168,11 @@ class Monitors:
             x, p, grad_p = o.x, o.p, np.broadcast_to(sim.rho0 * sim.g, o.x.shape)
         else:
             x, p, grad_p = sim.last_pressure_field
-        pts = np.ascontiguousarray([pr.point_m for pr in self.case.probes], dtype=np.float64)
-        # p_j + grad p_j . (x_p - x_j) = (p_j - grad p_j . x_j) + grad p_j . x_p: three sums per point
-        values = np.column_stack([p - np.einsum("ij,ij->i", grad_p, x), grad_p])
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        ptr, idx = query_neighbour_lists(pts, x, len(x), 2.0 * sim.h)
-        sw, swv = _fluid_sums(pts, x, np.ascontiguousarray(values), o.kind, ptr, idx, sim.h, sim.kernel)
-        local = np.column_stack([sw, swv])
+        pts = np.array([pr.point_m for pr in self.case.probes], dtype=np.float64)
+        local = carried_pressure_sums(pts, x, p, grad_p, o.kind, sim.h, sim.kernel)
         total = np.empty_like(local)
         self.comm.Allreduce(local, total, op=MPI.SUM)
-        sw, num = total[:, 0], total[:, 1] + total[:, 2] * pts[:, 0] + total[:, 3] * pts[:, 1]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(sw > 0.0, np.maximum(num / sw, 0.0), 0.0)
+        return carried_pressure(pts, total)
 
     def _mine(self, xs):
         """Which sample x positions lie in this rank's slab."""

@@ -51,6 +51,27 @@ def shepard_average(points, x, values, kind, h, kernel):
         return np.where(sw[:, None] > 0.0, swv / sw[:, None], np.nan)
 
 
+def carried_pressure_sums(points, x, p, grad_p, kind, h, kernel):
+    """This rank's part of the pressure carried to ``points`` (k, 2) along each fluid particle's
+    gradient: per point ``[sum W, sum W (p_j - grad p_j . x_j), sum W grad_x p_j, sum W grad_y p_j]``
+    over the fluid among ``x`` within 2h. Summed over the ranks, :func:`carried_pressure` turns
+    them into ``max(sum W (p_j + grad p_j . (x_p - x_j)) / sum W, 0)`` (0 where no fluid is near)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    values = np.column_stack([p - np.einsum("ij,ij->i", grad_p, x), grad_p])
+    ptr, idx = query_neighbour_lists(points, x, len(x), 2.0 * h)
+    sw, swv = _fluid_sums(points, x, np.ascontiguousarray(values), np.asarray(kind, dtype=np.int8), ptr, idx, h, kernel)
+    return np.column_stack([sw, swv])
+
+
+def carried_pressure(points, sums):
+    """The carried pressure at ``points`` from the summed :func:`carried_pressure_sums`."""
+    sw = sums[:, 0]
+    num = sums[:, 1] + sums[:, 2] * points[:, 0] + sums[:, 3] * points[:, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(sw > 0.0, np.maximum(num / sw, 0.0), 0.0)
+
+
 def column_top(c, ys, step):
     """The top of the water column standing on the bed, from the indicator ``c`` sampled up a
     vertical line at the heights ``ys``, ``step`` apart: the first drop through 1/2 above the
