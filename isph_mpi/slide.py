@@ -28,15 +28,20 @@ Motions
   exactly there (an instant stop from 1.2 m/s threw water particles off at 10 m/s; 0 gives
   the instant stop). The fluid
   force is the pressure integrated over the slide's surface (buoyancy comes out of it) from the
-  last solved pressure (explicit, lagged one step; :func:`body_pressure_force`); the viscous
-  shear force (nu = 1e-6 m2/s) is left out.
+  last solved pressure (explicit, lagged one step); the viscous shear force (nu = 1e-6 m2/s) is
+  left out.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
+
+from .physics.kernels import w
+from .physics.neighbours import query_neighbour_lists
+from .physics.ppe import extension_dp
 
 
 @dataclass
@@ -226,6 +231,44 @@ class SlideMotion:
         return self.state
 
 
+@nb.njit(cache=True)
+def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body):
+    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
+    (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
+    extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
+    clamped at 0; points with no fluid near them (dry) get 0.
+
+    ``normals`` point out of the body, ``g_minus_a`` is g minus the body's acceleration and
+    ``u_body`` its velocity (both 2-vectors).
+
+    Tried and not kept: the pressure probes' reading instead (each fluid particle's pressure
+    carried along its corrector gradient, :func:`isph_mpi.physics.indicator.carried_pressure`),
+    which is exact for a linear field and reads what the projection applied where this extension
+    reads what would stop the water in one step. The Heinrich wedge's peak speed then moved with
+    resolution, 1.139 / 1.066 m/s at 4 / 2 cm (stop at 0.950 / 0.973 s), against 1.056 / 1.048 /
+    1.060 m/s at 4 / 2 / 1 cm with this one, and the 4 against 2 cm gauge differences over 3 s
+    grew from 11.4 / 5.2 / 4.4 to 12.0 / 6.7 / 5.5 mm; the buoyancy of a wedge at rest was the
+    same (+0.9 % against +0.7 % at 2 cm)."""
+    out = np.zeros(len(points))
+    for q in range(len(points)):
+        s = 0.0
+        ws = 0.0
+        for k in range(ptr[q], ptr[q + 1]):
+            i = idx[k]
+            if kind[i] != 0:
+                continue
+            x_iq = x[i, 0] - points[q, 0]
+            y_iq = x[i, 1] - points[q, 1]
+            wiq = w(np.sqrt(x_iq * x_iq + y_iq * y_iq), h, kernel)
+            dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
+                              normals[q, 0], normals[q, 1], g_minus_a[0], g_minus_a[1], 1.0, rho0, dt)
+            s += wiq * max(p[i] - dp, 0.0)
+            ws += wiq
+        if ws > 0.0:
+            out[q] = s / ws
+    return out
+
+
 def face_samples(spec, dx):
     """Points (at rest position), outward normals and lengths of the slide's faces at about dx."""
     poly = np.asarray(spec.polygon_m, dtype=float)
@@ -243,33 +286,20 @@ def face_samples(spec, dx):
     return np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
 
 
-def body_pressure_force(motion, pressure_field, kind, comm, h, kernel, dx):
+def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi):
     """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
-    about dx spacing: ``F = -sum p_face n ds``, the same on every rank.
-
-    ``p_face`` is the pressure carried to each face point along each fluid particle's corrector
-    gradient (:func:`isph_mpi.physics.indicator.carried_pressure`, the probes' reading), from
-    ``pressure_field = (x^{n+1} before shifting, p^{n+1}, grad p)`` of this rank's owned
-    particles; one reduction sums the ranks. It is exact for a linear pressure field, so a body
-    at rest in still water feels rho0 g V whatever the kernel's truncation at its faces.
-
-    Tried and replaced: the PPE's Neumann extension of each fluid particle's pressure to the face
-    with ``u*`` and the body's velocity and acceleration. It reads the pressure that would stop
-    the fluid's approach in one step, which the projection applies only in part next to a free
-    surface (on the Buchner dam break its wall integral was 1.39 of the momentum balance during
-    the impact; see :mod:`isph_mpi.monitors`). On the Heinrich wedge at 2 cm it held the wedge
-    back a little more: peak speed 1.048 m/s and stop at 0.979 s, against 1.066 m/s and 0.973 s."""
-    from mpi4py import MPI
-
-    from .physics.indicator import carried_pressure, carried_pressure_sums
-
+    about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
+    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
     if motion.faces is None:
-        motion.faces = face_samples(motion.spec, dx)
+        motion.faces = face_samples(motion.spec, sim.dx)
     rest, nrm, dss = motion.faces
     pts = rest + motion.state.s * motion.t_hat
-    x, p, grad_p = pressure_field
-    local = carried_pressure_sums(pts, x, p, grad_p, kind, h, kernel)
-    total = np.empty_like(local)
-    comm.Allreduce(local, total, op=MPI.SUM)
-    pf = carried_pressure(pts, total)
-    return -(pf[:, None] * nrm * dss[:, None]).sum(axis=0)
+    mine = (pts[:, 0] >= lo) & (pts[:, 0] < hi)
+    if not mine.any():
+        return np.zeros(2)
+    st = motion.state
+    q = np.ascontiguousarray(pts[mine])
+    ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * sim.h)
+    pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), x_all, p_all, u_all, kind_all, ptr, idx,
+                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat)
+    return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)

@@ -613,10 +613,10 @@ class Simulation:
                 s.v_new[sel] = s.v_star[sel]
         if self.slides:
             with T("slide"):
+                lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
                 for k, motion in enumerate(self.slides):
-                    f = body_pressure_force(motion, self.last_pressure_field, o.kind, self.comm, self.h, self.kernel,
-                                            self.dx)
-                    self.slide_force[k] = tuple(float(c) for c in f)
+                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi)
+                    self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
     def _shift(self, s):
         """8. Fickian shifting of r^{n+1}, with a Taylor correction of u^{n+1}."""
