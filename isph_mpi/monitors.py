@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from .physics.indicator import column_top, fluid_indicator
+from .physics.indicator import carried_pressure, carried_pressure_sums, column_top, fluid_indicator
 
 
 class Monitors:
@@ -160,8 +160,6 @@ class Monitors:
     # ---------------------------------------------------------------------------------------
     def probes(self):
         """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
-        from .physics.indicator import carried_pressure, carried_pressure_sums
-
         sim = self.sim
         o = sim.owned
         if sim.last_pressure_field is None:

@@ -38,15 +38,22 @@ def fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0):
     return _fluid_sums(points, x, volume, kind, ptr, idx, h, kernel)[1][:, 0]
 
 
+def fluid_sums(points, x, values, kind, h, kernel):
+    """``sum_j W(x_q - x_j)`` and ``sum_j W(x_q - x_j) values_j`` (``values`` (n, k)) over the
+    fluid among ``x`` within 2h of each of ``points`` (p, 2): the sums behind
+    :func:`shepard_average` and :func:`carried_pressure_sums`."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    ptr, idx = query_neighbour_lists(points, x, len(x), 2.0 * h)
+    return _fluid_sums(points, x, np.ascontiguousarray(values, dtype=np.float64), np.asarray(kind, dtype=np.int8),
+                       ptr, idx, h, kernel)
+
+
 def shepard_average(points, x, values, kind, h, kernel):
     """Kernel-weighted (Shepard) average of per-particle ``values`` (n, k) over the fluid
     particles around each of ``points`` (p, 2); NaN where no fluid particle is within 2h. For
     probes in post-processing (the PIV comparison of the Zhou & Teng case)."""
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    ptr, idx = query_neighbour_lists(points, x, len(x), 2.0 * h)
-    sw, swv = _fluid_sums(points, x, np.ascontiguousarray(values, dtype=np.float64), np.asarray(kind, dtype=np.int8),
-                          ptr, idx, h, kernel)
+    sw, swv = fluid_sums(points, x, values, kind, h, kernel)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(sw[:, None] > 0.0, swv / sw[:, None], np.nan)
 
@@ -56,11 +63,8 @@ def carried_pressure_sums(points, x, p, grad_p, kind, h, kernel):
     gradient: per point ``[sum W, sum W (p_j - grad p_j . x_j), sum W grad_x p_j, sum W grad_y p_j]``
     over the fluid among ``x`` within 2h. Summed over the ranks, :func:`carried_pressure` turns
     them into ``max(sum W (p_j + grad p_j . (x_p - x_j)) / sum W, 0)`` (0 where no fluid is near)."""
-    points = np.ascontiguousarray(points, dtype=np.float64)
-    x = np.ascontiguousarray(x, dtype=np.float64)
     values = np.column_stack([p - np.einsum("ij,ij->i", grad_p, x), grad_p])
-    ptr, idx = query_neighbour_lists(points, x, len(x), 2.0 * h)
-    sw, swv = _fluid_sums(points, x, np.ascontiguousarray(values), np.asarray(kind, dtype=np.int8), ptr, idx, h, kernel)
+    sw, swv = fluid_sums(points, x, values, kind, h, kernel)
     return np.column_stack([sw, swv])
 
 
