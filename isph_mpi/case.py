@@ -147,6 +147,7 @@ class Case:
     checkpoint_wall_interval_s: float = 1800.0
     checkpoint_keep: int = 2
     wall_response_cfl: float = 0.0  # solver.wall_response_cfl (physics.ppe.extension_dp)
+    slide_response_cfl: float = 0.2  # solver.slide_response_cfl (physics.ppe.extension_dp)
 
     @property
     def h_m(self) -> float:
@@ -292,6 +293,9 @@ SCHEMA = {
         "wall_response_cfl": (float, 0.0, lambda v: 0 <= v <= 1,
                               "C in [0, 1]: the walls answer a fluid particle's approach over max(dt, C h / max(u_max, sqrt(g h))) "
                               "instead of one step, e.g. 0.2, or 0 for one step"),
+        "slide_response_cfl": (float, 0.2, lambda v: 0 <= v <= 1,
+                               "C in [0, 1]: the slides' faces answer a fluid particle's approach over "
+                               "max(dt, C h / max(u_max, sqrt(g h))) instead of one step, e.g. 0.2, or 0 for one step"),
         "fast_speed_m_s": (float, 0.0, _nonneg,
                            "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
                            "or 0 for 2 sqrt(g H) of the tallest water box"),
@@ -688,7 +692,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         push_out=s["push_out"], wall_no_penetration=s["wall_no_penetration"],
         collision_distance=s["collision_distance"], collision_restitution=s["collision_restitution"],
         artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
-        wall_response_cfl=s["wall_response_cfl"],
+        wall_response_cfl=s["wall_response_cfl"], slide_response_cfl=s["slide_response_cfl"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],

@@ -250,7 +250,7 @@ class SlideMotion:
 
 
 @nb.njit(cache=True)
-def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body, dt_wall=0.0):
+def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body, t_resp):
     """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
     (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
     extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
@@ -278,7 +278,7 @@ def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0
             x_iq, y_iq, r2 = pair_offset(x, i, points, q)
             wiq = w(np.sqrt(r2), h, kernel)
             dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
-                              normals[q, 0], normals[q, 1], g_minus_a[0], g_minus_a[1], 1.0, rho0, dt, dt_wall)
+                              normals[q, 0], normals[q, 1], g_minus_a[0], g_minus_a[1], 1.0, rho0, dt, t_resp)
             s += wiq * max(p[i] - dp, 0.0)
             ws += wiq
         if ws > 0.0:
@@ -303,7 +303,7 @@ def face_samples(spec, dx):
     return np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
 
 
-def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, dt_wall=0.0):
+def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, t_resp):
     """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
     about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
     slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
@@ -318,5 +318,5 @@ def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, 
     q = np.ascontiguousarray(pts[mine])
     ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * sim.h)
     pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), x_all, p_all, u_all, kind_all, ptr, idx,
-                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat, dt_wall)
+                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat, t_resp)
     return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)

@@ -401,7 +401,7 @@ class Simulation:
         (module docstring), each one method below."""
         reordered = self._migrate()
         s = _StepData(dt=dt, fluid=self.owned.kind == FLUID)
-        s.dt_wall = self._wall_response_time(s.fluid)
+        s.t_wall, s.t_slide = self._response_times(s.fluid)
         self._move_slides(s)
         self._neighbours_at_rn(s)
         self._predict(s)
@@ -414,18 +414,23 @@ class Simulation:
         self._commit(s)
         self._check_health()
 
-    def _wall_response_time(self, fluid):
-        """``solver.wall_response_cfl`` C: the time ``C h / max(u_max, sqrt(g h))`` (``u_max`` the
-        fastest fluid particle, all ranks) over which the walls answer an approach
-        (:func:`isph_mpi.physics.ppe.extension_dp`); 0 (one step) when C is 0. Without the
-        ``sqrt(g h)`` a tank at rest had a response time of seconds and drifted (still tank:
-        10.9 Pa RMS, 0.045 m/s after 2 s)."""
-        c = self.case.wall_response_cfl
-        if c <= 0:
-            return 0.0
+    def _response_times(self, fluid):
+        """The times over which the fixed walls and the slides' faces answer a fluid particle's
+        approach (:func:`isph_mpi.physics.ppe.extension_dp`): ``C h / max(u_max, sqrt(g h))``
+        with C = ``solver.wall_response_cfl`` and ``solver.slide_response_cfl`` (``u_max`` the
+        fastest fluid particle, all ranks); 0 (one step) where C is 0. Without the ``sqrt(g h)``
+        a tank at rest had a response time of seconds and drifted (still tank: 10.9 Pa RMS,
+        0.045 m/s after 2 s). A slide at rest answers within the step (:meth:`_solve_pressure`):
+        a wedge held in still water with C = 0.2 on its faces set the water at its acute
+        corners moving, 0.23 m/s after 0.3 s (0.05 m/s with the one-step response)."""
+        c_wall = self.case.wall_response_cfl
+        c_slide = self.case.slide_response_cfl if self.slides else 0.0
+        if c_wall <= 0 and c_slide <= 0:
+            return 0.0, 0.0
         v = self.owned.v[fluid]
         u_max = self.comm.allreduce(float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0, op=MPI.MAX)
-        return c * self.h / max(u_max, math.sqrt(float(np.linalg.norm(self.g)) * self.h))
+        t = self.h / max(u_max, math.sqrt(float(np.linalg.norm(self.g)) * self.h))
+        return c_wall * t, c_slide * t
 
     # the stages of one step ------------------------------------------------------------------
     def _migrate(self):
@@ -565,10 +570,10 @@ class Simulation:
         RMS to 1.5 s and 8.2 / 2.3 / 1.7 mm to 3 s.)
 
         The density term is not what makes the gauges depend on the step, nor the clamp or the
-        collisions; the walls' one-step response is (``solver.wall_response_cfl``,
+        collisions; the slide faces' one-step response is (``solver.slide_response_cfl``,
         :func:`isph_mpi.physics.ppe.extension_dp`). Heinrich at 2 cm to 1.5 s,
-        CFL 0.2 against 0.1, with the slide's velocity Verlet step (gauge RMS differences at
-        x = 3 / 4 / 5 m): the defaults 1.97 / 1.29 / 0.67 mm; without the negative-pressure clamp
+        CFL 0.2 against 0.1, with the slide's velocity Verlet step and the one-step response
+        (gauge RMS differences at x = 3 / 4 / 5 m): 1.97 / 1.29 / 0.67 mm; without the negative-pressure clamp
         1.71 / 0.95 / 0.49; without density relaxation (``none``) 3.40 / 1.71 / 0.70; without
         the collision model 4.74 / 1.36 / 1.31 (and the CFL 0.1 run goes unstable at 1.39 s).
         In each, the leading crest at x = 3 m is 0.15-0.29 cm lower at CFL 0.1.
@@ -586,13 +591,17 @@ class Simulation:
         o, c, T = self.owned, self.case, self.timers
         n, dt, rho0 = o.n_local, s.dt, self.rho0
         with T("ppe_assembly"):
+            # each boundary particle's response time (0: one step): the fixed walls', and the
+            # slides' faces while their slide moves (a slide at rest answers within the step)
+            moving = (s.kind_all == SLIDE) & np.any(s.vs_all != 0.0, axis=1)
+            s.t_resp = np.where(moving, s.t_slide, np.where(s.kind_all == WALL, s.t_wall, 0.0))
             div_u = s.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
             neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
             indptr, cols, vals, rhs = assemble_ppe(
                 s.xs_all, s.m_all, s.rho_c, s.kind_all, s.fs_all, s.col_all, s.p_surf_all, neg_src, s.g_minus_a,
                 s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, s.pf, self.h, rho0,
-                s.dt_wall)
+                s.t_resp)
         with T("ppe_solve"):
             p_fluid, its, reason = self.solver.solve(s.n_rows, indptr, cols, vals, rhs, o.p[s.fluid],
                                                      same_ordering=not reordered)
@@ -624,14 +633,14 @@ class Simulation:
         with T("corrector"):
             gp = pressure_gradient(s.xs_all, s.m_all, s.rho_c, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all,
                                    dt, s.L, s.ptr, s.idx, n, s.pf, rho0,
-                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx, s.dt_wall)
+                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx, s.t_resp)
             s.v_new = s.v_star.copy()
             s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
             s.x_new = o.x.copy()
             s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
             self.last_pressure_field = (s.x_new.copy(), s.p, gp)
             s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
-                                    n, s.pw, rho0, s.dt_wall)
+                                    n, s.pw, rho0, s.t_resp)
             for sel, _, _ in s.slide_moves:
                 s.x_new[sel] = s.x_star[sel]
                 s.v_new[sel] = s.v_star[sel]
@@ -639,7 +648,8 @@ class Simulation:
             with T("slide"):
                 lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
                 for k, motion in enumerate(self.slides):
-                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi, s.dt_wall)
+                    t_resp = s.t_slide if motion.state.v != 0.0 else 0.0
+                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi, t_resp)
                     self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
     def _shift(self, s):

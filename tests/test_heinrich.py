@@ -103,12 +103,12 @@ def test_leading_crest_travels_near_the_long_wave_speed(wedge_run):
 
 def test_leading_crest_heights(wedge_run):
     """The leading crest's height at x = 3, 4 and 5 m, against the figures the README gives for
-    2 cm (6.58 / 4.45 / 3.77 cm on 2 ranks): within 3 mm, about twice the spread between rank
+    2 cm (6.73 / 4.57 / 3.88 cm on 2 ranks): within 3 mm, about twice the spread between rank
     counts and runs (shifting makes the particle arrangement chaotic)."""
     g = wedge_run[0].gauge_series
     heights = np.array([first_crest_above(g[:, 0], g[:, k + 1], 0.005)[1] for k in range(3)])
     print(f"leading crest heights {np.round(100 * heights, 2)} cm")
-    assert np.all(np.abs(heights - np.array([0.0658, 0.0445, 0.0377])) < 0.003), heights
+    assert np.all(np.abs(heights - np.array([0.0673, 0.0457, 0.0388])) < 0.003), heights
 
 
 def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
@@ -143,6 +143,50 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     print(f"largest run-up {r[k]:.3f} m at {t[k]:.2f} s; at 3 s {r[ok][-1]:.3f} m")
     assert 0.07 < r[k] < 0.175 and 1.8 < t[k] < 2.4
     assert r[ok][-1] < 0.03
+
+
+def _wedge_at_two_steps(slide_response_cfl):
+    """Heinrich at 4 cm to 1.2 s at CFL 0.2 and 0.1 (time.dt_max_s scaled alike): for each, the
+    gauges on a common 0.01 s grid and the wedge's travel at 0.5 s."""
+    comm = MPI.COMM_WORLD
+    t = np.arange(0.0, 1.2 + 1e-9, 0.01)
+    out = []
+    for cfl in (0.2, 0.1):
+        c = case("heinrich1992", spacing_m=0.04, cfl=cfl, dt_max_s=0.025 * cfl,
+                 slide_response_cfl=slide_response_cfl)
+        sim = Simulation(c, comm)
+        sim.initialise()
+        monitors = Monitors(sim, None)
+        rows, travel = [], []
+
+        def watch(s):
+            if not travel and s.t >= 0.5:
+                travel.append(s.slides[0].state.s)
+            vals = monitors.sample()
+            if vals:
+                rows.append([s.t, *vals["gauges"]])
+
+        run_to(sim, 1.2, on_step=watch)
+        g = np.array(rows)
+        out.append((np.column_stack([np.interp(t, g[:, 0], g[:, k]) for k in (1, 2, 3)]), travel[0]))
+    return out
+
+
+def test_slide_faces_make_the_waves_independent_of_the_step():
+    """The slides' faces answer a fluid particle's approach over a CFL-0.2 time
+    (``solver.slide_response_cfl = 0.2``, :func:`isph_mpi.physics.ppe.extension_dp`), not within
+    the step. Heinrich at 4 cm to 1.2 s, CFL 0.2 against 0.1: the gauges at x = 3 / 4 / 5 m differ
+    by at most 1.2 mm RMS, the leading crest at x = 3 m by 2 mm and the wedge's travel at 0.5 s
+    by 3 mm (measured 0.67 / 0.46 / 0.24 mm, crest 6.75 / 6.68 cm, travel 271.8 / 270.9 mm).
+    With the one-step response (0) the same pair differs by 2.53 / 1.56 / 0.67 mm, crest 6.56 /
+    6.16 cm and travel 265.1 / 252.3 mm: a harder face at every halving of the step."""
+    (g2, s2), (g1, s1) = _wedge_at_two_steps(0.2)
+    rms = np.sqrt(np.mean((g2 - g1) ** 2, axis=0))
+    crest = abs(g2[:, 0].max() - g1[:, 0].max())
+    print(f"CFL 0.2 against 0.1: gauge RMS {np.round(1000 * rms, 2)} mm, crest g3 {100 * g2[:, 0].max():.2f} / "
+          f"{100 * g1[:, 0].max():.2f} cm, wedge travel at 0.5 s {1000 * s2:.1f} / {1000 * s1:.1f} mm")
+    assert np.all(rms < 0.0012), rms
+    assert crest < 0.002 and abs(s2 - s1) < 0.003
 
 
 @pytest.mark.multirank

@@ -20,7 +20,7 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
                         neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
                         np.zeros((n, 2)) if normal is None else normal, dt,
                         np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n,
-                        pf, h, RHO0)
+                        pf, h, RHO0, np.zeros(n))
 
 
 def test_three_particle_matrix_by_hand():
@@ -111,7 +111,7 @@ def test_manufactured_solution_distributed(comm):
     indptr, cols, vals, rhs = assemble_ppe(
         x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
         np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
-        np.ones(n), ptr, idx, n, pf, h, RHO0)
+        np.ones(n), ptr, idx, n, pf, h, RHO0, np.zeros(n_all))
     solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
     p, its, reason = solver.solve(n, indptr, cols, vals, rhs, np.zeros(n))
     assert reason > 0

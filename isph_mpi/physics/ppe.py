@@ -29,31 +29,41 @@ Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall
 1 at rest, 0 in free fall, so a jet running along a wall is not held up by a hydrostatic
 extension.
 
-The wall's response time (``solver.wall_response_cfl``, off by default). Written as
+The boundary's response time (``solver.slide_response_cfl`` for the slides' faces, 0.2 by
+default; ``solver.wall_response_cfl`` for the fixed walls, 0 by default). Written as
 ``(g - a_j) . n + r / dt`` with ``r = (u*_i - u_j) . n - dt (g - a_j) . n`` (the particle's
 approach before this step's gravity), the normal part stops an approaching particle within one
-step, whatever the step: its pressure grows as 1/dt where a particle next to a wall keeps a
+step, whatever the step: its pressure grows as 1/dt where a particle next to a boundary keeps a
 normal velocity that the discrete projection never quite removes (along the faces of a moving
-slide, under a plunging sheet). It makes the Heinrich (1992) waves depend on the step without
-converging: the leading crest at x = 3 m reads 6.91 / 6.67 / 6.43 / 6.17 cm at CFL 0.4 / 0.2 /
-0.1 / 0.05 (2 cm, 2 ranks), the same drop at every halving. With ``C > 0``, ``r`` is answered
-over ``max(dt, C h / max(u_max, sqrt(g h)))``: the time a CFL-C step would take, so that a
-shorter step no longer makes the wall harder. Measured with C = 0.2 (2 ranks):
+slide, under a plunging sheet). With the one-step response on every boundary, the Heinrich
+(1992) waves depend on the step without converging: the leading crest at x = 3 m reads 6.91 /
+6.67 / 6.43 / 6.17 cm at CFL 0.4 / 0.2 / 0.1 / 0.05 (2 cm, 2 ranks), the same drop at every
+halving. With ``C > 0``, ``r`` is answered over ``max(dt, C h / max(u_max, sqrt(g h)))``: the
+time a CFL-C step would take, a property of the resolution rather than of the step, so that a
+shorter step no longer makes the boundary harder. Each boundary particle carries its own
+response time (``t_resp``). Measured (2 ranks; gauge RMS differences at x = 3 / 4 / 5 m,
+Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1):
 
-* Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1: gauge RMS differences at x = 3 / 4 / 5 m
-  0.38 / 0.30 / 0.25 mm (C = 0: 1.97 / 1.29 / 0.67), crest 6.71 / 6.68 cm; a fixed 5 ms
-  gave 0.44 / 0.31 / 0.25 mm; without the ``sqrt(g h)`` floor 0.58 / 0.50 / 0.35 mm, but the
-  still tank drifted (10.9 Pa RMS, 0.045 m/s);
-* ``validate --quick``: 30 of 50 targets as with C = 0, but not the same ones. Heinrich 4
-  against 2 cm came to 8.3 / 4.2 / 4.0 mm (9.5 / 6.1 / 3.9) with 1,057 crossings (1,243); the
-  Buchner second peak 0.99 at T = 5.67 (1.24 at 5.86; measured 0.88 at 5.83); the Koshizuka &
-  Oka volume +0.79 % (+0.34 %), the Buchner impact at T = 2.75 (2.70);
-* but the Buchner plateau at H/30 then depends on the step far more: 0.365 at CFL 0.2 against
-  0.177 at CFL 0.1 (C = 0: 0.344 against 0.389). In an impact the response time is the step's
-  own, and the slower wall lets the sheet's first particles in before they are stopped.
-
-So C stays 0 (the one-step response, bit for bit the scheme before the option) until the
-impact cases are understood; C = 0.2 is the setting to try for a slide case.
+* one step everywhere (both C = 0): 1.97 / 1.29 / 0.67 mm, crest 6.67 / 6.43 cm;
+* C = 0.2 on every boundary: 0.38 / 0.30 / 0.25 mm, crest 6.71 / 6.68 cm; a fixed 5 ms gave
+  0.44 / 0.31 / 0.25 mm; without the ``sqrt(g h)`` floor 0.58 / 0.50 / 0.35 mm, but the still
+  tank drifted (10.9 Pa RMS, 0.045 m/s). But on the fixed walls of an impact it hurts: the
+  Buchner plateau at H/30 then depends on the step far more, 0.365 at CFL 0.2 against 0.177 at
+  CFL 0.1 (one step: 0.344 against 0.389), and the Koshizuka & Oka volume went to +0.79 %
+  (+0.34 %). In an impact the slower wall lets the sheet's first particles in before they are
+  stopped;
+* C = 0.2 on the faces of a moving slide only (the default; a slide at rest answers within
+  the step, see ``Simulation._response_times``): 0.44 / 0.33 / 0.25 mm to 1.5 s and 3.3 / 1.8 /
+  0.9 mm over 3 s (one step: 8.2 / 2.3 / 1.7 mm; the chaos floor at x = 3 m, from PPE
+  tolerances alone, is 3.2-3.8 mm), crest 6.73 / 6.69 cm; wedge travel at 0.5 s 269.7 / 269.0
+  mm (one step: 269.2 / 266.6). At 4 cm to 1.2 s: 0.67 / 0.46 / 0.23 mm and travel 271.8 /
+  270.9 mm (one step: 2.53 / 1.56 / 0.67 mm, 265.1 / 252.3 mm; tests/test_heinrich.py). So the
+  step dependence is the slides'. ``validate --quick`` against one step everywhere: Heinrich 4
+  against 2 cm over 3 s 7.5 / 5.2 / 3.6 mm (9.5 / 6.1 / 3.9), crossings 1,332 (1,243), volume
+  +0.14 % (+0.04 %), clamped 3,512 (10,348), wedge peak speed 1.043 m/s (1.074), stop at
+  0.983 s (0.984); Zhou & Teng at 7 mm, g1 trough -4.57 mm at 0.43 s (-5.45 at 0.40; measured
+  -3.90 at 0.36), g2 R^2 0.61 (0.69), crossings 855 (1,182); the dam breaks and BP04 have no
+  slide and are unchanged bit for bit.
 
 Tried and withdrawn (each broke the still tank or the dam break): a one-sided normal
 part (no suction; it also removed the support of water under a slide's overhang), and treating
@@ -138,11 +148,12 @@ def extension_dp(x_ij, y_ij, du_x, du_y, nx, ny, gx0, gy0, lam, rho0, dt, dt_wal
 
 
 @nb.njit(cache=True, inline="always")
-def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, dt_wall=0.0):
+def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
     ``g_minus_a[j]`` is gravity minus the boundary's acceleration, ``g_minus_a[i]`` the fluid
-    particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring).
+    particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring); ``t_resp[j]`` the
+    boundary particle's response time (0: one step).
     """
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
@@ -151,12 +162,12 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, dt_wall=0.
     if g2 > 0.0:
         lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
-                        normal[j, 0], normal[j, 1], gx0, gy0, lam, rho0, dt, dt_wall)
+                        normal[j, 0], normal[j, 1], gx0, gy0, lam, rho0, dt, t_resp[j])
 
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0, dt_wall=0.0):
+                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0, t_resp):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -180,6 +191,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
         pressure: the Skillen et al. (2013) transition, applied as a diagonal term rather than
         by scaling the row, so that the matrix stays symmetric positive definite.
     pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.neighbours.build_pairs`).
+    t_resp : (n,) response time of each boundary particle (s; 0: one step, :func:`extension_dp`).
 
     Returns
     -------
@@ -226,7 +238,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             my += b * y_ij
             if kind[j] != 0:
                 # Neumann pair: b (p_i - p_j) is known
-                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, dt_wall)
+                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp)
                 continue
             vals[diag] += b
             if fs[j] == 1:
@@ -260,7 +272,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
 
 @nb.njit(cache=True)
-def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0, dt_wall=0.0):
+def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0, t_resp):
     """Pressure of owned boundary particles: the Shepard average over fluid neighbours of the
     pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction); fluid entries are
     returned unchanged."""
@@ -276,7 +288,7 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
                 continue
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
             wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
-            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, dt_wall), 0.0)
+            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp), 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
     return out
