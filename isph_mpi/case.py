@@ -148,6 +148,7 @@ class Case:
     checkpoint_keep: int = 2
     wall_response_cfl: float = 0.0  # solver.wall_response_cfl (physics.ppe.extension_dp)
     slide_response_cfl: float = 0.2  # solver.slide_response_cfl (physics.ppe.extension_dp)
+    shifting_surface: str = "tangential"  # solver.shifting_surface (physics.shifting)
 
     @property
     def h_m(self) -> float:
@@ -275,6 +276,9 @@ SCHEMA = {
         "surface_pressure": (str, "depth", lambda v: v in ("depth", "zero"), "\"depth\" or \"zero\""),
         "shifting_coefficient": (float, 2.0, _nonneg, "A >= 0 in D = A h |u| dt, e.g. 2"),
         "shifting_max_fraction": (float, 0.2, lambda v: 0 <= v <= 1, "a fraction of dx in [0, 1]"),
+        "shifting_surface": (str, "tangential", lambda v: v in ("tangential", "none"),
+                             "\"tangential\" (the shift along the surface only) or \"none\" (no shift at and next "
+                             "to the free surface)"),
         "rebalance_threshold": (float, 0.1, _pos, "a load imbalance fraction, e.g. 0.1"),
         "clamp_negative_pressure": (bool, True, None, "true or false"),
         "max_speed_m_s": (float, 0.0, _nonneg, "a speed limit for spray in m/s (a safety valve), or 0 for none"),
@@ -687,6 +691,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         density_relaxation_time_factor=s["density_relaxation_time_factor"], pressure_gradient=s["pressure_gradient"],
         free_surface_threshold=s["free_surface_threshold"], surface_transition=s["surface_transition"], surface_pressure=s["surface_pressure"],
         shifting_coefficient=s["shifting_coefficient"], shifting_max_fraction=s["shifting_max_fraction"],
+        shifting_surface=s["shifting_surface"],
         rebalance_threshold=s["rebalance_threshold"], petsc_options=opts,
         clamp_negative_pressure=s["clamp_negative_pressure"], max_speed_m_s=s["max_speed_m_s"],
         push_out=s["push_out"], wall_no_penetration=s["wall_no_penetration"],

@@ -661,7 +661,7 @@ class Simulation:
         with self.timers("shifting"):
             dr = shifting_displacement(s.grad_c, s.v_new, s.kind_all, s.near_surface, s.normal, n, self.h, self.dx,
                                        s.dt, c.shifting_coefficient, c.shifting_max_fraction, s.xs_all, s.nw_all, s.ptr,
-                                       s.idx)
+                                       s.idx, c.shifting_surface == "tangential")
             s.x_new += dr
             s.v_new += np.einsum("iab,ib->ia", s.grad_u_star, dr)
 

@@ -33,6 +33,8 @@ BAD = [
      "solver.wall_response_cfl"),
     ("slide_response_negative", _edit("[domain]", "[solver]\nslide_response_cfl = -0.1\n\n[domain]"),
      "solver.slide_response_cfl"),
+    ("bad_shifting_surface", _edit("[domain]", '[solver]\nshifting_surface = "normal"\n\n[domain]'),
+     "solver.shifting_surface"),
     ("water_outside_domain", _edit("box_m = [0.0, 0.146, 0.0, 0.292]", "box_m = [0.0, 0.146, 0.0, 2.9]"), "water"),
     ("not_toml", "this is [not toml", "not valid TOML"),
     ("output_time_after_end", _edit("output_interval_s = 0.02", "output_interval_s = 0.02\noutput_times_s = [2.0]"),

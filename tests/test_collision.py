@@ -80,7 +80,27 @@ def test_shifting_never_moves_fluid_towards_a_near_wall():
     v = np.array([[1.0, 0.0], [1.0, 0.0]])
     h, dt = 1.3 * DX, 1e-3
     dr = shifting_displacement(grad_c, v, kind, np.zeros(n, bool), np.zeros((n, 2)), n, h, DX, dt, 2.0, 1.0,
-                               x, wall_normal, ptr, idx)
+                               x, wall_normal, ptr, idx, True)
     d = 2.0 * h * 1.0 * dt * 10.0
     np.testing.assert_allclose(dr[0], [d, 0.0], rtol=1e-12)  # the part into the floor removed
     np.testing.assert_allclose(dr[1], [d, -d], rtol=1e-12)  # at the lattice's rest distance: all of it
+
+
+def test_shifting_at_the_surface_tangential_or_none():
+    """Next to the free surface (outward normal +y) a shift ``dr = -D grad C`` of (+d, +d) keeps
+    only its tangential part (+d, 0) with ``solver.shifting_surface = "tangential"`` and none of
+    it with ``"none"``; an interior particle keeps all of it either way."""
+    x = np.array([[0.0, 0.0], [1.0, 0.0]])  # far apart: no boundary near either
+    kind = np.zeros(2, np.int8)
+    near = np.array([True, False])
+    normal = np.array([[0.0, 1.0], [0.0, 1.0]])
+    ptr, idx = build_neighbour_lists(x, 2, 2, 2.6 * DX)
+    grad_c = np.array([[-10.0, -10.0], [-10.0, -10.0]])
+    v = np.array([[1.0, 0.0], [1.0, 0.0]])
+    h, dt = 1.3 * DX, 1e-3
+    d = 2.0 * h * 1.0 * dt * 10.0
+    for surface, expected in ((True, [d, 0.0]), (False, [0.0, 0.0])):
+        dr = shifting_displacement(grad_c, v, kind, near, normal, 2, h, DX, dt, 2.0, 1.0, x, np.zeros_like(x),
+                                   ptr, idx, surface)
+        np.testing.assert_allclose(dr[0], expected, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(dr[1], [d, d], rtol=1e-12)

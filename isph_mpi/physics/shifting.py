@@ -7,6 +7,20 @@ At and next to the free surface (free-surface particles and fluid particles with
 neighbour) the component along the outward normal is removed (Lind et al. 2012, eq. 23), so the
 surface is not smeared. The shift is capped at ``max_shift`` (a fraction of dx) for robustness.
 
+``solver.shifting_surface = "none"`` leaves those particles unshifted instead (as
+DualSPHysics does below its free-surface threshold). Measured against the default
+``"tangential"`` (``validate --quick``, 2 ranks; the Heinrich and Zhou & Teng rows with the
+slides' response time): 33 of 50 targets against 31. It brings the dam-break fronts forward and
+the probes' first rise onto the measurement (Buchner impact at T = 2.572 against 2.704,
+measured 2.59; Lobovsky p1 first rise 2.451 against 2.493, measured 2.43; the 1 m x 2 m front at
+0.25 s 1.624 m against 1.616), the 1 m x 2 m volume to -0.40 % (-0.85 %), the Heinrich
+crossings to 560 (1,332) and the BP04 d/10 run-up to 0.317 d (0.230). But the Koshizuka & Oka
+and Buchner volumes grow, +0.77 % and +0.67 % (+0.34 %, -0.47 %; the surface opens up), the
+Buchner plateau falls to 0.166 (0.344; measured 0.687), the Lobovsky p1 peak rises to 9.3 (5.4;
+measured 2.84) and the BP04 run-up overshoots without converging: R/d 0.518 at d/20 and 0.615
+at d/30 (0.434 and 0.488; the laboratory 0.547), with the t/T = 20 profile at 16.6 / 15.2 % of
+H (18.0 / 13.5 %). So the default stays ``"tangential"``.
+
 Never towards a wall: a fluid particle closer than ``dx`` to a boundary particle (nearer the
 wall than the lattice's rest distance) loses the part of its shift along that boundary
 particle's normal into the wall or slide. Without this rule the tangential shift of a
@@ -28,10 +42,11 @@ from .neighbours import nearest_boundary
 
 @nb.njit(cache=True)
 def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift,
-                          x, wall_normal, nbr_ptr, nbr_idx):
+                          x, wall_normal, nbr_ptr, nbr_idx, shift_surface):
     """Shift vectors (m) of owned fluid particles; zero for walls and slides. ``grad_c`` is the
     concentration gradient of :func:`isph_mpi.physics.density.density_geometry` (its pass over
-    the pairs), ``near_surface`` (owned, bool) :func:`isph_mpi.physics.density.near_free_surface`."""
+    the pairs), ``near_surface`` (owned, bool) :func:`isph_mpi.physics.density.near_free_surface`;
+    ``shift_surface`` False leaves the near-surface particles where they are (module docstring)."""
     out = np.zeros((n_local, 2))
     for i in range(n_local):
         if kind[i] != 0:
@@ -41,6 +56,8 @@ def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx,
         sx = -d * grad_c[i, 0]
         sy = -d * grad_c[i, 1]
         if near_surface[i]:
+            if not shift_surface:
+                continue
             nx = normal[i, 0]
             ny = normal[i, 1]
             dot = sx * nx + sy * ny
