@@ -19,7 +19,11 @@ and Buchner volumes grow, +0.77 % and +0.67 % (+0.34 %, -0.47 %; the surface ope
 Buchner plateau falls to 0.166 (0.344; measured 0.687), the Lobovsky p1 peak rises to 9.3 (5.4;
 measured 2.84) and the BP04 run-up overshoots without converging: R/d 0.518 at d/20 and 0.615
 at d/30 (0.434 and 0.488; the laboratory 0.547), with the t/T = 20 profile at 16.6 / 15.2 % of
-H (18.0 / 13.5 %). So the default stays ``"tangential"``.
+H (18.0 / 13.5 %). So the default stays ``"tangential"``. Tried and not kept: no shift for the
+second layer only (the fluid particles with a surface neighbour), the surface particles still
+shifted along the surface. On the dam breaks it traded one target for another: the Lobovsky p1
+first rise at 2.479 (met) but its volume -0.84 % (-0.01 %); the Buchner impact at 2.753, its
+plateau 0.355 and its second peak 0.868 at T = 5.95 (measured 0.88 at 5.83).
 
 Never towards a wall: a fluid particle closer than ``dx`` to a boundary particle (nearer the
 wall than the lattice's rest distance) loses the part of its shift along that boundary
