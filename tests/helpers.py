@@ -43,9 +43,10 @@ def run_to(sim, t_end, on_step=None):
     return sim
 
 
-def gauge_series(c, comm, t_end):
+def gauge_series(c, comm, t_end, on_step=None):
     """Run case ``c`` on ``comm`` from the start to ``t_end``; returns the gauge samples (rows of
-    time and one elevation per gauge, every gauges.interval_s) and the simulation."""
+    time and one elevation per gauge, every gauges.interval_s) and the simulation. ``on_step``
+    (optional) is called with the simulation after every step."""
     from isph_mpi.monitors import Monitors
     from isph_mpi.solver import Simulation
 
@@ -58,6 +59,8 @@ def gauge_series(c, comm, t_end):
         vals = monitors.sample()
         if vals:
             rows.append([s.t, *vals["gauges"]])
+        if on_step is not None:
+            on_step(s)
 
     run_to(sim, t_end, on_step=watch)
     return np.array(rows), sim

@@ -154,20 +154,13 @@ def _wedge_at_two_steps(slide_response_cfl):
     for cfl in (0.2, 0.1):
         c = case("heinrich1992", spacing_m=0.04, cfl=cfl, dt_max_s=0.025 * cfl,
                  slide_response_cfl=slide_response_cfl)
-        sim = Simulation(c, comm)
-        sim.initialise()
-        monitors = Monitors(sim, None)
-        rows, travel = [], []
+        travel = []
 
         def watch(s):
             if not travel and s.t >= 0.5:
                 travel.append(s.slides[0].state.s)
-            vals = monitors.sample()
-            if vals:
-                rows.append([s.t, *vals["gauges"]])
 
-        run_to(sim, 1.2, on_step=watch)
-        g = np.array(rows)
+        g, _ = gauge_series(c, comm, 1.2, on_step=watch)
         out.append((np.column_stack([np.interp(t, g[:, 0], g[:, k]) for k in (1, 2, 3)]), travel[0]))
     return out
 
