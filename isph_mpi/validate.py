@@ -182,7 +182,9 @@ def health_rows(summary, end_s):
     rows = [
         Row("simulated time reached (s)", f"{summary['t_end']:.4g}" + ("" if reached else f" (stopped: {why})"), "",
             f"{end_s:.4g}", reached),
-        scored("run.volume", "fluid volume change", vol, f"{100 * vol:+.2f} %"),
+        scored("run.volume", "fluid volume change", vol,
+               f"{100 * vol:+.2f} %" + (f" ({summary['spray_particles']} drops)" if summary.get("spray_particles")
+                                          else "")),
         scored("run.wall_crossings", "wall crossings per fluid particle-step", cross,
                f"{cross:.1e} ({summary['wall_crossings']})"),
         Row(f"fluid particle-steps faster than {summary['fast_speed_m_s']:.2f} m/s",

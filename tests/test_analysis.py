@@ -193,3 +193,29 @@ def test_running_median_drops_a_spike_and_keeps_gaps():
     r = running_median(y)
     assert r[3] == 4.0 and r[1] == 1.5 and np.isnan(r[6])  # r[1]: the median of 0, 1, 2, 30
     assert r[7] == 6.0  # the median of 5 and 7 (the NaN skipped)
+
+
+def test_fluid_area_counts_drops_by_their_own_squares():
+    """The fluid area (``wet_points`` on a raster of dx/4, as ``Simulation.fluid_volume``) of a
+    20 x 10 block of lattice water is its 200 dx^2; three lone particles and a pair one spacing
+    apart beside it add 5 dx^2, which the indicator alone reads as no water (a lone particle
+    peaks at c = 0.27, the pair at 0.39)."""
+    from isph_mpi.physics.indicator import fluid_indicator, wet_points
+
+    dx = 0.01
+    h = 1.3 * dx
+    block = np.array([[(i + 0.5) * dx, (j + 0.5) * dx] for i in range(20) for j in range(10)])
+    drops = np.array([[0.40, 0.05], [0.45, 0.30], [0.05, 0.40], [0.30, 0.40], [0.31, 0.40]])
+    for x, expected in ((block, 200), (np.vstack([block, drops]), 205)):
+        m = np.full(len(x), 1000.0 * dx * dx)
+        kind = np.zeros(len(x), dtype=np.int8)
+        step = 0.25 * dx
+        g = np.arange(-0.05, 0.55, step) + 0.5 * step
+        pts = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+        wet, drop = wet_points(pts, x, m, kind, len(x), h, "cubic_spline", 1000.0)
+        area = wet.sum() * step * step / dx ** 2
+        c_only = np.sum(fluid_indicator(pts, x, m, kind, len(x), h, "cubic_spline", 1000.0) >= 0.5) * step * step / dx ** 2
+        print(f"{len(x)} particles: area {area:.2f} dx^2 (indicator alone {c_only:.2f}), drops {drop.sum()}")
+        assert drop.sum() == expected - 200
+        assert abs(area - expected) < 0.01 * expected
+        assert abs(c_only - 200) < 0.01 * 200

@@ -2,8 +2,35 @@
 
 ``c`` is about 1 inside the water and falls through 1/2 about dx/2 beyond the last row of
 particles, at the kinematic free surface and at walls alike. Used for the fluid area (volume
-per unit width), for gauges (the surface at a gauge is where ``c`` drops through 1/2 going up a
-vertical line, docs/method.md §10) and for run-up.
+per unit width, :func:`wet_points`), for gauges (the surface at a gauge is where ``c`` drops
+through 1/2 going up a vertical line, docs/method.md §10) and for run-up.
+
+The fluid area is the region where ``c >= 1/2`` together with the own square (side
+``sqrt(V_j)``) of every fluid particle that lies outside that region, ``c(x_j) < 1/2``: a drop
+of a few particles or a torn-off piece of a sheet one particle thick (a lone particle peaks at
+``c = V W(0) = 0.27`` for the cubic spline at h = 1.3 dx, two side by side at 0.39). With the
+indicator alone such water had no volume, and a splash read as a loss that hid the growth of
+the rest. ``validate --quick`` (2 ranks), volume change at the end with the indicator alone ->
+with the drops (their number):
+
+* 1 m x 2 m dam break, 2 cm, 1 s: -0.85 % -> +0.55 % (74 drops, 1.5 % of the particles; the
+  median density error of the interior particles is -0.03 %);
+* Koshizuka & Oka, a/20: +0.34 -> +1.11 % (7); Buchner, H/30: -0.47 -> +1.42 % (36);
+  Lobovsky, H/30: -0.01 -> +1.78 % (35);
+* Heinrich, 2 cm, 3 s: +0.14 -> +0.16 % (3); Zhou & Teng, 7 mm: +0.25 -> +0.25 % (1); BP04,
+  d/10: -0.42 -> +0.48 % (28); the still tank 0.00 % (0).
+
+So after a wall impact the water at these spacings covers 1-2 % more area than at the start:
+the splash's surface opens up (the free-surface particles grow from 5 to 18-21 % of the fluid
+on Buchner), and the blend source relaxes only compression next to the surface
+(:mod:`isph_mpi.physics.ppe`). Without the negative-pressure clamp it is +0.53 / +1.44 /
++1.56 % (Koshizuka & Oka / Buchner / Lobovsky), without shifting at the surface +1.07 % on
+Koshizuka & Oka. The measure itself moves by about 0.3 % between snapshots on Buchner at H/30
+(a rough surface 300 spacings long around 1,800 particles; 0.1 dx on the position of the
+``c = 1/2`` contour is 1.7 % of the area). Measured and not kept: every particle's square added
+(not only the drops'), which adds the rough surface's bumps: +1.0 / +1.9 / +2.5 / +3.0 % on
+the four dam breaks above. Volume figures quoted in other docstrings from before this
+definition were measured with the indicator alone.
 """
 import numba as nb
 import numpy as np
@@ -28,6 +55,43 @@ def _fluid_sums(points, x, values, kind, ptr, idx, h, kernel):
             for c in range(values.shape[1]):
                 swv[q, c] += wj * values[j, c]
     return sw, swv
+
+
+@nb.njit(cache=True)
+def _in_drop_square(points, x, side, drop, ptr, idx):
+    """True for each point inside the square of side ``side[j]`` centred on a particle ``j``
+    with ``drop[j]``."""
+    out = np.zeros(len(points), dtype=np.bool_)
+    for q in range(len(points)):
+        for k in range(ptr[q], ptr[q + 1]):
+            j = idx[k]
+            if not drop[j]:
+                continue
+            half = 0.5 * side[j]
+            if abs(points[q, 0] - x[j, 0]) < half and abs(points[q, 1] - x[j, 1]) < half:
+                out[q] = True
+                break
+    return out
+
+
+def wet_points(points, x, m, kind, n_all, h, kernel, rho0):
+    """True at each of ``points`` (k, 2) inside the water (module docstring): ``c >= 1/2``, or
+    inside the square of side ``sqrt(m_j / rho0)`` of a fluid particle ``j`` with
+    ``c(x_j) < 1/2``. ``x[:n_all]`` must hold every particle within 2h of the points and of
+    those particles. Returns ``(wet, drop)``, ``drop`` (n_all,) the fluid particles outside
+    the region where ``c >= 1/2``."""
+    x = np.ascontiguousarray(x[:n_all], dtype=np.float64)
+    kind = np.asarray(kind[:n_all], dtype=np.int8)
+    c = fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0)
+    drop = np.zeros(n_all, dtype=np.bool_)
+    fl = np.flatnonzero(kind == 0)
+    drop[fl] = fluid_indicator(x[fl], x, m, kind, n_all, h, kernel, rho0) < 0.5
+    wet = c >= 0.5
+    if drop.any():
+        ptr, idx = query_neighbour_lists(points, x, n_all, 2.0 * h)
+        side = np.sqrt(np.asarray(m[:n_all], dtype=np.float64) / rho0)
+        wet |= _in_drop_square(points, x, side, drop, ptr, idx)
+    return wet, drop
 
 
 def fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0):
