@@ -116,8 +116,9 @@ def test_splash_stays_water_and_waves_run_up_and_down(wedge_run):
     defect of the plain corrected pressure gradient, see isph_mpi.physics.pressure_gradient):
     with no speed limit, after 1.5 s at most 0.1 % of the fluid particles are faster than 3 m/s
     at any step (measured: 2 particles, 0.015 %), and the fluid volume is kept within 0.3 %
-    (measured +0.12 %, drops counted by their own squares). The leading wave runs up the 15 deg beach by 7-17.5 cm at 1.8-2.4 s
-    and runs down again to less than 3 cm by 3 s (measured 1.9 cm).
+    (measured +0.12 %, drops counted by their own squares). The leading wave runs up the 15 deg
+    beach by 7-17.5 cm at 1.8-2.4 s and runs down again to less than 3 cm by 3 s (measured
+    1.9 cm).
 
     The largest run-up is a film's or a drop's, and the flow over the wedge is chaotic after
     1.5 s. Two builds whose sums differ only in round-off (kernels evaluated in the pair loops,
