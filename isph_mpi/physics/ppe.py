@@ -94,7 +94,12 @@ Sources (``-S_i``)
   removes the slow volume drift of the divergence-free form and pushes back particles that
   approach a wall. Under the free surface (truncated kernel: div r < 1.85 or a free-surface
   neighbour) only compression is relaxed: a truncated kernel reads low without any expansion
-  and would cause suction.
+  and would cause suction. Tried and withdrawn against the dam breaks' growth of volume after an
+  impact (:mod:`isph_mpi.physics.indicator`): relaxing expansion there too, measured by the mean
+  distance to the two nearest other particles against dx (which a truncated kernel does not
+  lower), capped at 10 %. Volume at the end (drops counted): Koshizuka & Oka a/20 +0.81 %
+  (+1.11 % without), Buchner H/30 +1.47 % (+1.42 %), Lobovsky H/30 +1.43 % (+1.78 %; with a
+  30 % cap +1.62 %), and the Buchner plateau fell to 0.20 (0.34).
 """
 import numba as nb
 import numpy as np
