@@ -99,7 +99,12 @@ Sources (``-S_i``)
   distance to the two nearest other particles against dx (which a truncated kernel does not
   lower), capped at 10 %. Volume at the end (drops counted): Koshizuka & Oka a/20 +0.81 %
   (+1.11 % without), Buchner H/30 +1.47 % (+1.42 %), Lobovsky H/30 +1.43 % (+1.78 %; with a
-  30 % cap +1.62 %), and the Buchner plateau fell to 0.20 (0.34).
+  30 % cap +1.62 %), and the Buchner plateau fell to 0.20 (0.34). Relaxing expansion on every
+  particle with a full kernel (div r >= 1.85), a free-surface neighbour or not: +0.70 / +1.36 /
+  +1.25 % (div r >= 1.9: +0.94 / +1.61 / +1.59 %), plateau 0.30, still tank unchanged. Voronoi
+  cells on Lobovsky at the end (1.4 s) put the growth next to the surface: the particles within
+  1.5 dx of a free-surface particle 3.5 % larger than dx^2 on average, those farther in 0.9 %
+  (their kernel density reads the same, -0.5 %).
 """
 import numba as nb
 import numpy as np
