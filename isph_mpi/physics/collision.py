@@ -41,7 +41,12 @@ at the end; fluid particle-steps behind a wall line):
 * The still tank: no collision (a lattice at rest has no pair closer than dx).
 * Coefficients: r_c = 0.75 dx (e = 0.2) changes a tenth as many particle-steps and gives
   Lobovsky -3.3 %; e = 0.5 gives Koshizuka & Oka +0.3 % and Buchner -1.3 %. The published pair
-  (0.85 dx, 0.2) is the default.
+  (0.85 dx, 0.2) is the default. On the Buchner probe at H/30 (plateau at 0.2 H 0.344,
+  measured 0.687): r_c = 0.75 dx 0.22; e = 0.6 0.36; e = 1 0.42, but its second peak 2.27
+  (measured 0.88).
+* Applied after the corrector instead (to u^{n+1}, at r*), so that the projection builds its
+  pressure first: as many collisions (207,471 particle-steps against 219,872 on Buchner at
+  H/30), the plateau 0.31, the volume +1.0 % (-0.4 %; the indicator alone). Not kept.
 """
 import numba as nb
 import numpy as np
