@@ -84,7 +84,10 @@ def test_point_queries_equal_brute_force():
 
     rng = np.random.default_rng(7)
     x = rng.random((1500, 2))
-    pts = rng.random((300, 2)) * 1.4 - 0.2
+    # random points around the box, and a grid reaching far beyond it on every side (a point
+    # above the grid's top row in its last column once read past the end of the cell offsets)
+    g = np.linspace(-1.0, 2.0, 31)
+    pts = np.vstack([rng.random((300, 2)) * 1.4 - 0.2, np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)])
     ptr, idx = query_neighbour_lists(pts, x, len(x), 0.06)
     for q in range(len(pts)):
         ref = np.flatnonzero(np.sum((x - pts[q]) ** 2, axis=1) < 0.06 ** 2)

@@ -151,10 +151,15 @@ def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radiu
         cy = int(np.floor((points[q, 1] - ymin) / cell_size))
         x0, x1 = max(cx - reach, 0), min(cx + reach + 1, nx)
         y0, y1 = max(cy - reach, 0), min(cy + reach + 1, ny)
+        if x1 <= x0 or y1 <= y0:
+            # a point whose block misses the grid (far outside the particles' bounding box):
+            # no neighbours. (Before this test, a point above the grid's top row in its last
+            # column read start[] beyond its end in _fill.)
+            ptr[q + 1] = k
+            continue
         most = 0  # the candidates in the block: room enough for this point's pairs
         for ix in range(x0, x1):
-            if y1 > y0:
-                most += start[ix * ny + y1] - start[ix * ny + y0]
+            most += start[ix * ny + y1] - start[ix * ny + y0]
         if k + most > cap:
             cap = max(cap + cap // 2, k + most)
             idx = _grown(idx, cap)
@@ -168,9 +173,9 @@ def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radiu
 @nb.njit(cache=True)
 def _fill(points, q, x, start, order, x0, x1, y0, y1, ny, r2max, idx, k):
     """Append the neighbours of point ``q`` from cells ``[x0, x1) x [y0, y1)`` at ``k``
-    (the cells of one column are contiguous in ``order``)."""
+    (the cells of one column are contiguous in ``order``; ``0 <= y0 < y1 <= ny``)."""
     for ix in range(x0, x1):
-        for s_ in range(start[ix * ny + y0], start[ix * ny + y1] if y1 > y0 else 0):
+        for s_ in range(start[ix * ny + y0], start[ix * ny + y1]):
             j = order[s_]
             dx = points[q, 0] - x[j, 0]
             dy = points[q, 1] - x[j, 1]
