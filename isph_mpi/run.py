@@ -240,6 +240,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         sys.stderr.write("\n")
     monitors.close()
     n_fluid_end, n_total_end = sim.global_counts()
+    vol_end, drops_end = sim.fluid_measure()
     mem_peak = comm.allreduce(peak_rss_bytes(), op=MPI.MAX)
     phases = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sorted(sim.timers.seconds.items())}
     its = sim.ppe_iterations
@@ -261,8 +262,8 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         "ppe_iterations_max": int(np.max(its)) if its else 0,
         "particle_steps_per_second": n_total * (sim.step_count - step0) / loop_seconds if loop_seconds > 0 else 0.0,
         "mass_relative_change": (sim.total_mass() - mass0) / mass0,
-        "fluid_volume_relative_change": (sim.fluid_volume() - vol0) / vol0,
-        "spray_particles": sim.spray_particles(),
+        "fluid_volume_relative_change": (vol_end - vol0) / vol0,
+        "spray_particles": drops_end,
         "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),
         "speed_limited_particle_steps": comm.allreduce(sim.speed_limited),
         "pushed_out_of_walls_and_slides": comm.allreduce(sim.pushed_out),

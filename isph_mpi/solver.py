@@ -794,15 +794,20 @@ class Simulation:
         return [np.concatenate([f, hf]) for f, hf in zip(fields, halo.exchange(fields))]
 
     def fluid_volume(self):
-        """Fluid volume (m^2 per unit width): the area of the water on a raster of spacing dx/4
+        """Fluid volume (m^2 per unit width), the first of :meth:`fluid_measure`."""
+        return self.fluid_measure()[0]
+
+    def fluid_measure(self):
+        """``(volume, drops)``, all ranks: the area of the water on a raster of spacing dx/4
         (:func:`isph_mpi.physics.indicator.wet_points`: where the fluid indicator is at least
-        1/2, and the own square of each drop outside that region). Each rank rasters its own
+        1/2, and the own square of each drop outside that region), and the number of those
+        drops (fluid particles whose own indicator is below 1/2). Each rank rasters its own
         slab, with a halo wide enough for the drops' squares and their own indicator."""
         from .physics.indicator import wet_points
 
         x_all, m_all, k_all = self.with_halo(width=2.0 * self.h + self.dx)
         fl = k_all == FLUID
-        area = 0.0
+        area, drops = 0.0, 0
         if fl.any():
             step = 0.25 * self.dx
             x0 = self.case.domain_box_m[0]
@@ -815,20 +820,10 @@ class Simulation:
             gy = y_lo + (np.arange(int((x_all[fl, 1].max() + 2 * self.h - y_lo) / step) + 1) + 0.5) * step
             if len(gx):
                 pts = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-                wet, _ = wet_points(pts, x_all, m_all, k_all, len(x_all), self.h, self.kernel, self.rho0)
+                wet, drop = wet_points(pts, x_all, m_all, k_all, len(x_all), self.h, self.kernel, self.rho0)
                 area = float(np.sum(wet)) * step * step
-        return self.comm.allreduce(area)
-
-    def spray_particles(self):
-        """Fluid particles (all ranks) whose own fluid indicator is below 1/2: the drops whose
-        volume :meth:`fluid_volume` counts by their own squares."""
-        from .physics.indicator import fluid_indicator
-
-        x_all, m_all, k_all = self.with_halo()
-        o = self.owned
-        mine = np.flatnonzero(o.kind == FLUID)
-        c = fluid_indicator(o.x[mine], x_all, m_all, k_all, len(x_all), self.h, self.kernel, self.rho0)
-        return self.comm.allreduce(int(np.sum(c < 0.5)))
+                drops = int(np.sum(drop[:self.owned.n_local]))  # the owned particles come first
+        return self.comm.allreduce(area), self.comm.allreduce(drops)
 
     def total_mass(self):
         o = self.owned

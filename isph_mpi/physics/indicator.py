@@ -82,15 +82,14 @@ def wet_points(points, x, m, kind, n_all, h, kernel, rho0):
     the region where ``c >= 1/2``."""
     x = np.ascontiguousarray(x[:n_all], dtype=np.float64)
     kind = np.asarray(kind[:n_all], dtype=np.int8)
-    c = fluid_indicator(points, x, m, kind, n_all, h, kernel, rho0)
+    volume = (np.asarray(m[:n_all], dtype=np.float64) / rho0).reshape(-1, 1)
+    ptr, idx = query_neighbour_lists(points, x, n_all, 2.0 * h)  # one list for both tests
+    wet = _fluid_sums(points, x, volume, kind, ptr, idx, h, kernel)[1][:, 0] >= 0.5
     drop = np.zeros(n_all, dtype=np.bool_)
     fl = np.flatnonzero(kind == 0)
     drop[fl] = fluid_indicator(x[fl], x, m, kind, n_all, h, kernel, rho0) < 0.5
-    wet = c >= 0.5
     if drop.any():
-        ptr, idx = query_neighbour_lists(points, x, n_all, 2.0 * h)
-        side = np.sqrt(np.asarray(m[:n_all], dtype=np.float64) / rho0)
-        wet |= _in_drop_square(points, x, side, drop, ptr, idx)
+        wet |= _in_drop_square(points, x, np.sqrt(volume[:, 0]), drop, ptr, idx)
     return wet, drop
 
 
