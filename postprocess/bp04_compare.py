@@ -32,14 +32,13 @@ mirrored or shifted case reads the same.
 
 Writes ``OUTPUT_DIR/bp04.json`` and ``OUTPUT_DIR/bp04.png`` (or ``--json``, ``--png``).
 """
-import argparse
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from common import DATA, load_summary, pyplot, snapshots
+from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
 from isph_mpi import wave as solitary
 from isph_mpi.analysis import best_shift, read_series, rms, running_median
 from isph_mpi.case import parse_case
@@ -65,7 +64,8 @@ class Axes:
         self.dx = self.summary["spacing_m"]
         w = self.case.initial_wave
         if w is None or self.case.runup_beach_m is None:
-            raise SystemExit(f"{out}: the case has no [initial_wave] or no [runup] beach: not a BP04 run")
+            fail(f"{out}: the case has no [initial_wave] or no [runup] beach: not a BP04 run "
+                 "(runs/synolakis_bp04_breaking.toml)")
         self.wave, self.d, self.H = w, w.depth_m, w.height_m
         self.g = float(np.hypot(*self.case.gravity_m_s2))
         self.T = math.sqrt(self.d / self.g)
@@ -328,13 +328,13 @@ def plot(res, extra, path):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("out")
     p.add_argument("--data", default=str(BP04))
     p.add_argument("--json", default=None, help="the JSON to write (default OUTPUT_DIR/bp04.json)")
     p.add_argument("--png", default=None, help="the picture to write (default OUTPUT_DIR/bp04.png)")
     args = p.parse_args()
-    out = Path(args.out)
+    out = run_folder(args.out, "case.toml", "summary.json", "gauges.csv", "runup.csv", "particles.pvd")
     res, extra = compare(out, args.data)
     _report(res)
     js = Path(args.json) if args.json else out / "bp04.json"
@@ -344,4 +344,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

@@ -34,13 +34,12 @@ Two diagnostics go with it (never applied to the figures above):
 e.g. the linear potential-flow solution of the same case (``python -m isph_mpi.potential_flow
 runs/zhou_teng_2010_case_a.toml --out DIR``), which shows what the case's inputs alone give.
 """
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from common import DATA, load_summary, pyplot, snapshots
+from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
 from isph_mpi.analysis import best_shift, compare_gauge, read_series, rms
 
 BP11 = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A"
@@ -157,7 +156,7 @@ def _report(res):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("out")
     p.add_argument("--data", default=str(BP11))
     p.add_argument("--t-end", type=float, default=2.0)
@@ -166,7 +165,14 @@ def main():
                    help="compare the model at t with the gauge record at file time t - SECONDS (default "
                         f"{RECORD_OFFSET_S}: the alignment of Zhou & Teng 2010, Fig. 7a; 0: the file's own clock)")
     args = p.parse_args()
-    out = Path(args.out)
+    out = run_folder(args.out, "gauges.csv")
+    missing = [g for g in GAUGES if f"{g}_eta_m" not in read_series(out / "gauges.csv")[0]]
+    if missing:
+        fail(f"{out}/gauges.csv has no gauge {missing[0]}: not a run of runs/zhou_teng_2010_case_a.toml")
+    if not any(Path(args.data).glob("W*.dat")):
+        fail(f"--data {args.data}: no W*.dat gauge record there; give the BP11 data folder")
+    if args.reference:
+        run_folder(args.reference, "gauges.csv")
     res = compare(out, args.data, args.t_end, args.record_offset)
     _report(res)
     if args.reference:
@@ -236,4 +242,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from common import pyplot
+from common import ArgumentParser, fail, guarded, pyplot, run_folder
 from isph_mpi.analysis import leading_waves, on_times, read_series, rms
 
 
@@ -32,10 +32,14 @@ def _summary(run, g):
         return json.loads((run / "summary.json").read_text())
     import tomllib
 
-    from isph_mpi.io.checkpoint import find_checkpoint, read_marker
+    from isph_mpi.io.checkpoint import CheckpointError, find_checkpoint, read_marker
 
     case = tomllib.loads((run / "case.toml").read_text())
-    info = read_marker(find_checkpoint(run))["simulation"]
+    try:
+        info = read_marker(find_checkpoint(run))["simulation"]
+    except CheckpointError:
+        fail(f"{run}: no summary.json and no checkpoint: the run stopped before its first checkpoint; "
+             "run it again")
     prov = json.loads((run / "provenance.json").read_text())
     dx = _spacing_option(prov["command"])
     if dx is None:
@@ -68,11 +72,16 @@ def table(runs, t_end):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="output folders, coarsest first")
     p.add_argument("--t-end", type=float, default=3.0)
     p.add_argument("--json")
     args = p.parse_args()
+    names = [read_series(run_folder(run, "gauges.csv") / "gauges.csv")[0] for run in args.runs]
+    for run, n in zip(args.runs[1:], names[1:]):
+        if set(n) != set(names[0]):
+            fail(f"{run}: its gauges ({', '.join(n[1:])}) are not those of {args.runs[0]} "
+                 f"({', '.join(names[0][1:])}): give runs of one case")
     res = table(args.runs, args.t_end)
     print(f"gauge RMS differences between successive spacings, 0 <= t <= {args.t_end:g} s")
     for row in res["pairs"]:
@@ -106,4 +115,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

@@ -6,22 +6,22 @@ Prints T = t sqrt(2g/a), Z = x_front/a (front = rightmost fluid particle + dx/2)
 reference values and relative errors, writes ``front.json`` (and a PNG with matplotlib) into the
 output folder.
 """
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
-from common import DATA, load_summary, pyplot, snapshots
+from common import DATA, ArgumentParser, guarded, load_summary, pyplot, run_folder, snapshots
 
 A, G = 0.146, 9.81
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out_dir")
     ap.add_argument("--png", default=None)
     args = ap.parse_args()
+    run_folder(args.out_dir, "summary.json", "particles.pvd")
     dx = load_summary(args.out_dir)["spacing_m"]
     ref = DATA / "dam_break_2d_3d_reference"
     mm = np.loadtxt(ref / "martin_moyce_1952_n2eq2_a2.25in.txt")
@@ -57,4 +57,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

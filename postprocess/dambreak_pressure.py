@@ -19,14 +19,13 @@ Writes ``pressure.json`` and a PNG (model and experiment per probe) into the out
 """
 from __future__ import annotations
 
-import argparse
 import json
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from common import DATA, load_summary, pyplot
+from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder
 from isph_mpi.analysis import read_series
 
 REF = DATA / "dam_break_2d_3d_reference"
@@ -76,16 +75,16 @@ def experiment_of(case_name):
     for name in EXPERIMENTS:
         if name in case_name:
             return name
-    raise SystemExit(f"dambreak_pressure: case {case_name!r} is neither a Buchner nor a Lobovsky case; "
-                     "run runs/dambreak_buchner.toml or runs/dambreak_lobovsky.toml")
+    fail(f"case {case_name!r} is neither a Buchner nor a Lobovsky case; "
+         "run runs/dambreak_buchner.toml or runs/dambreak_lobovsky.toml")
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out_dir")
     ap.add_argument("--png", default=None)
     args = ap.parse_args()
-    out = Path(args.out_dir)
+    out = run_folder(args.out_dir, "summary.json", "case.toml", "pressure.csv")
     summary = load_summary(out)
     case = tomllib.loads((out / "case.toml").read_text())
     exp = experiment_of(summary["case"])
@@ -147,4 +146,4 @@ def _fmt(v):
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

@@ -7,18 +7,18 @@ Writes heinrich_profiles.png, heinrich_series.png and heinrich.json into OUTPUT_
 the crest arrival times and speed (leading crest: first maximum above 5 mm at each gauge).
 """
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from common import pyplot, snapshots
+from common import ArgumentParser, guarded, pyplot, run_folder, snapshots
 from isph_mpi.analysis import first_crest_above as leading_crest
 from isph_mpi.analysis import read_series as read_csv
 
 
 def main():
-    out = Path(sys.argv[1])
+    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("out", help="the output folder of a run of runs/heinrich1992*.toml")
+    out = run_folder(p.parse_args().out, "gauges.csv", "slide.csv", "particles.pvd")
     names, g = read_csv(out / "gauges.csv")
     xs = [3.0, 4.0, 5.0]
     crests = [leading_crest(g[:, 0], g[:, k + 1]) for k in range(len(xs))]
@@ -74,4 +74,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    guarded(main)

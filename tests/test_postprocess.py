@@ -165,3 +165,32 @@ def test_dambreak_pressure(tmp_path):
     assert 0.2 < P[(T > 2.4) & (T < 3.2)].max() < 20.0  # the impact, of the order of rho g H
     assert np.all(P >= 0.0)
     check_png(out / "pressure.png")
+
+
+SCRIPTS = ("bp04_compare.py", "bp11_compare.py", "convergence.py", "dambreak_front.py", "dambreak_pressure.py",
+           "heinrich_plots.py")
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_bad_folder_gives_one_line(tmp_path, script):
+    """A folder that is no run, a run that has not finished and an unknown option: one line that
+    names the folder or option and what to do, exit status 2, no traceback, nothing written."""
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "provenance.json").write_text("{}\n")
+    (unfinished / "run.log").write_text("")
+    (unfinished / "case.toml").write_text((ROOT / "runs" / "hydrostatic.toml").read_text())
+    (unfinished / "gauges.csv").write_text("# isph_mpi\ntime_s,toe_eta_m\n0.0,0.0\n")
+    cases = {"no such folder": ([tmp_path / "missing"], "no such folder"),
+             "not a run": ([tmp_path], "not an isph_mpi output folder"),
+             "unfinished": ([unfinished], "" if script in ("bp11_compare.py", "convergence.py", "heinrich_plots.py")
+                            else "the run has not finished"),
+             "unknown option": ([tmp_path, "--no-such-option"], "--no-such-option")}
+    for label, (args, says) in cases.items():
+        before = sorted(p.name for p in tmp_path.rglob("*"))
+        r = run_script(script, args)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2, (label, r.stderr[-2000:])
+        assert len(lines) == 1 and lines[0].startswith(f"{script}: error: ") and says in lines[0], (label, lines)
+        assert sorted(p.name for p in tmp_path.rglob("*")) == before, label
