@@ -7,7 +7,7 @@ target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` 
 * ``--quick`` (default): coarse spacings, about 8 minutes on 2 cores, and the BP04 breaking
   wave at d/10 (``--only bp04``: 2-7 minutes);
 * ``--full``: the spacings the README quotes (Heinrich 2 and 1 cm, Zhou & Teng 4 mm, the dam
-  breaks at H/60, BP04 at d/30 and d/40), an hour or more.
+  breaks at H/60, BP04 at d/40 and d/50), an hour or more.
 
 Each case runs as ``mpirun -n RANKS python -m isph_mpi CASE --spacing DX --end-time T`` in its
 own output folder under ``--out`` (default ``output/validation``). The dam-break pressure items
@@ -411,13 +411,13 @@ def zhou_teng(v: Validation):
 
 def bp04(v: Validation):
     """Synolakis (1987), NTHMP BP04: profiles at t/T = 15-30, the largest run-up, the wave at the
-    toe; --quick at d/10, --full at d/30 and d/40 with the run-up's convergence (about 7 and
-    17 minutes on 2 cores; at the case's d/20 the run-up is still 21 % short, README)."""
+    toe; --quick at d/10, --full at d/40 and d/50 with the run-up's convergence (about 15 and
+    40 minutes on 2 cores; at the case's d/20 the run-up is still 21 % short, README)."""
     it = Item("bp04", "Breaking solitary wave on a 1:19.85 beach, H/d = 0.3: Synolakis (1987), NTHMP BP04 "
               "(runs/synolakis_bp04_breaking.toml)")
     d = 0.15
     end = 45 * math.sqrt(d / G)
-    divs = (10,) if v.mode == "quick" else (30, 40)
+    divs = (10,) if v.mode == "quick" else (40, 50)
     results = []
     for div in divs:
         folder, s = v.run(RUNS / "synolakis_bp04_breaking.toml", f"bp04_d{div}", d / div, end)
