@@ -22,14 +22,25 @@ EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 3
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a usage error as one line from rank 0 and exit status 2 (not a usage block
-    from every rank)."""
+def fail(label, message, code=EXIT_BAD_INPUT, rank=0):
+    """End with ``label: error: message`` on stderr (from rank 0 only) and exit status ``code``:
+    the one answer to bad input of the command line, ``validate`` and the post-processing
+    scripts."""
+    if rank == 0:
+        print(f"{label}: error: {message}", file=sys.stderr)
+    sys.exit(code)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with a usage error as one line (:func:`fail`, from rank 0) and exit status 2, not
+    a usage block from every rank. ``label`` starts the line."""
 
     rank = 0
+    label = "isph_mpi"
 
     def error(self, message):
-        _fail(self.rank, EXIT_BAD_INPUT, f"{message}; see {self.prog} --help")
+        fail(self.label, f"{message}; see {self.prog} --help", rank=self.rank)
+
 
 
 def _max_memory_gb(text):
@@ -49,7 +60,7 @@ def _memory_option(p):
 
 
 def _run_parser(rank=0):
-    p = _Parser(
+    p = OneLineParser(
         prog="python -m isph_mpi",
         description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
                     "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
@@ -102,9 +113,7 @@ def _is_number(s):
 
 
 def _fail(rank, code, message):
-    if rank == 0:
-        print(f"isph_mpi: error: {message}", file=sys.stderr)
-    sys.exit(code)
+    fail("isph_mpi", message, code, rank)
 
 
 def _setup_logging(rank, quiet, log_file=None):
@@ -167,7 +176,7 @@ def _load(case_path, rank, spacing=None, end_time=None, realisation=None):
 
 
 def _check(argv, comm, rank):
-    p = _Parser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
+    p = OneLineParser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
     p.rank = rank
     p.add_argument("case")
     p.add_argument("--spacing", type=float)

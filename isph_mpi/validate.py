@@ -28,7 +28,6 @@ itself, so it must not run under ``mpirun``.
 """
 from __future__ import annotations
 
-import argparse
 import datetime
 import json
 import math
@@ -508,9 +507,10 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
 
 
 def main(argv):
-    from .cli import EXIT_BAD_INPUT
+    from .cli import OneLineParser
 
-    p = argparse.ArgumentParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
+    p = OneLineParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
+    p.label = "isph_mpi validate"
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="coarse spacings, about 8 minutes on 2 cores (default)")
     g.add_argument("--full", action="store_true", help="the spacings the README quotes (an hour or more)")
@@ -519,8 +519,6 @@ def main(argv):
                    help="the report to write (default docs/validation.md; its PNGs go beside it)")
     p.add_argument("--ranks", type=int, default=min(2, os.cpu_count() or 1), help="MPI ranks per run (default 2)")
     p.add_argument("--only", nargs="+", choices=sorted(ITEMS), help="run only these items")
-    p.error = lambda m: (print(f"isph_mpi validate: error: {m}; see --help", file=sys.stderr),
-                         sys.exit(EXIT_BAD_INPUT))
     args = p.parse_args(argv)
     if int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1:
         p.error("validate starts mpirun itself: run it as 'python -m isph_mpi validate', not under mpirun")

@@ -58,6 +58,9 @@ def compare_gauges(out_dir, data_dir=BP11, t_end=2.0, record_offset=RECORD_OFFSE
     w = np.loadtxt(next(Path(data_dir).glob("W*.dat")))
     t_rec = w[:, 0] + record_offset
     names, g = read_series(Path(out_dir) / "gauges.csv")
+    missing = [name for name in GAUGES if f"{name}_eta_m" not in names]
+    if missing:
+        fail(f"{out_dir}/gauges.csv has no gauge {missing[0]}: not a run of runs/zhou_teng_2010_case_a.toml")
     out = {}
     for k, name in enumerate(GAUGES):
         eta = 1000.0 * g[:, names.index(f"{name}_eta_m")]
@@ -166,9 +169,6 @@ def main():
                         f"{RECORD_OFFSET_S}: the alignment of Zhou & Teng 2010, Fig. 7a; 0: the file's own clock)")
     args = p.parse_args()
     out = run_folder(args.out, "gauges.csv")
-    missing = [g for g in GAUGES if f"{g}_eta_m" not in read_series(out / "gauges.csv")[0]]
-    if missing:
-        fail(f"{out}/gauges.csv has no gauge {missing[0]}: not a run of runs/zhou_teng_2010_case_a.toml")
     if not any(Path(args.data).glob("W*.dat")):
         fail(f"--data {args.data}: no W*.dat gauge record there; give the BP11 data folder")
     if args.reference:

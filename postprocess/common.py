@@ -1,7 +1,6 @@
 """Shared readers for post-processing scripts (no MPI, no PETSc: plain numpy + meshio)."""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -9,22 +8,25 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from isph_mpi import cli  # noqa: E402
 from isph_mpi.io.output import read_pvd, read_pvtu_points  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
 
 
+SCRIPT = Path(sys.argv[0]).name
+
+
 def fail(message):
-    """The scripts' answer to a bad folder, file or option: one line on stderr, exit status 2."""
-    print(f"{Path(sys.argv[0]).name}: error: {message}", file=sys.stderr)
-    raise SystemExit(2)
+    """The scripts' answer to a bad folder, file or option: one line on stderr, exit status 2
+    (:func:`isph_mpi.cli.fail`, as the command line answers)."""
+    cli.fail(SCRIPT, message)
 
 
-class ArgumentParser(argparse.ArgumentParser):
-    """argparse whose errors are one line (:func:`fail`) instead of the usage and a line."""
+class ArgumentParser(cli.OneLineParser):
+    """The command line's one-line argparse, its lines starting with the script's name."""
 
-    def error(self, message):
-        fail(f"{message}; see --help")
+    label = SCRIPT
 
 
 #: why a run's output folder lacks a file, for the files some runs do not write

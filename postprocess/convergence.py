@@ -53,6 +53,9 @@ def table(runs, t_end):
     series = []
     for run in runs:
         names, g = read_series(Path(run) / "gauges.csv")
+        if series and set(names) != set(series[0][0]):
+            fail(f"{run}: its gauges ({', '.join(names[1:])}) are not those of {runs[0]} "
+                 f"({', '.join(series[0][0][1:])}): give runs of one case")
         series.append((names, g, _summary(Path(run), g)))
     for (n0, g0, s0), (n1, g1, s1) in zip(series, series[1:]):
         row = {"coarse": {"dx_m": s0["spacing_m"], "particles": s0["n_particles"]},
@@ -77,11 +80,8 @@ def main():
     p.add_argument("--t-end", type=float, default=3.0)
     p.add_argument("--json")
     args = p.parse_args()
-    names = [read_series(run_folder(run, "gauges.csv") / "gauges.csv")[0] for run in args.runs]
-    for run, n in zip(args.runs[1:], names[1:]):
-        if set(n) != set(names[0]):
-            fail(f"{run}: its gauges ({', '.join(n[1:])}) are not those of {args.runs[0]} "
-                 f"({', '.join(names[0][1:])}): give runs of one case")
+    for run in args.runs:
+        run_folder(run, "gauges.csv")
     res = table(args.runs, args.t_end)
     print(f"gauge RMS differences between successive spacings, 0 <= t <= {args.t_end:g} s")
     for row in res["pairs"]:

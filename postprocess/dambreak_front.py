@@ -21,8 +21,8 @@ def main():
     ap.add_argument("out_dir")
     ap.add_argument("--png", default=None)
     args = ap.parse_args()
-    run_folder(args.out_dir, "summary.json", "particles.pvd")
-    dx = load_summary(args.out_dir)["spacing_m"]
+    out = run_folder(args.out_dir, "summary.json", "particles.pvd")
+    dx = load_summary(out)["spacing_m"]
     ref = DATA / "dam_break_2d_3d_reference"
     mm = np.loadtxt(ref / "martin_moyce_1952_n2eq2_a2.25in.txt")
     mps = np.loadtxt(ref / "koshizuka_oka_1996_mps_computed.txt")
