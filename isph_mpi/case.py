@@ -737,6 +737,27 @@ def _initial_wave(table, water) -> InitialWave:
     return InitialWave(d["height_m"], d["depth_m"], d["crest_x_m"], d["direction"], d["theory"], box[3], box)
 
 
+def _check_wall_layers(case: Case) -> None:
+    """The walls' boundary particles (``boundary_layers`` rows behind each wall line, O(sqrt N)
+    of them) must lie in the domain box: a coarse ``--spacing`` could otherwise put them outside
+    it, and the run would stop at its first step with a particle "outside the domain"."""
+    from .geometry import all_wall_particles
+
+    if not case.walls:
+        return
+    length = sum(math.dist(a, b) for w in case.walls for a, b in zip(w.points_m, w.points_m[1:]))
+    if length / case.spacing_m * case.boundary_layers > 2e5:
+        return  # a fine spacing: layers this thin are not what reaches out (and the memory check comes later)
+    pts = all_wall_particles(case.walls, case.spacing_m, case.boundary_layers)
+    x0, x1, y0, y1 = case.domain_box_m
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if lo[0] < x0 or hi[0] > x1 or lo[1] < y0 or hi[1] > y1:
+        need = [min(x0, lo[0]), max(x1, hi[0]), min(y0, lo[1]), max(y1, hi[1])]
+        raise CaseError(f"domain.box_m: at particles.spacing_m = {case.spacing_m:g} m the walls' "
+                        f"{case.boundary_layers} layers of boundary particles reach outside it; enlarge it to at "
+                        f"least [{', '.join(f'{v:.4g}' for v in need)}] or lower the spacing")
+
+
 def _check_geometry(case: Case) -> None:
     x0, x1, y0, y1 = case.domain_box_m
     dx = case.spacing_m
@@ -755,6 +776,7 @@ def _check_geometry(case: Case) -> None:
         if not (x0 < g.x_m < x1):
             raise CaseError(f"gauges.x_m.{g.name}: x = {g.x_m} m lies outside the domain; move the gauge")
     _check_probes(case)
+    _check_wall_layers(case)
     wave = case.initial_wave
     if wave is not None and wave.height_m < 2 * dx:
         raise CaseError(f"particles.spacing_m: {dx} m is too coarse for the initial wave ({wave.height_m:g} m high: "

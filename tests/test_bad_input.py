@@ -210,6 +210,9 @@ BAD_ARGS = [
     ("spacing_negative", ["--spacing", "-1"], "--spacing"),
     ("spacing_inf", ["--spacing", "inf"], "--spacing"),
     ("spacing_too_fine_for_memory", ["--spacing", "1e-6"], "--spacing"),
+    # at 3 cm the walls' three layers of boundary particles reach 7.5 cm behind the walls, past
+    # the box's 5 cm margin: refused at once, not by the first step ("left the domain")
+    ("spacing_walls_outside_domain", ["--spacing", "0.03"], "domain.box_m"),
     ("end_time_inf", ["--end-time", "inf"], "--end-time"),
     ("end_time_nan", ["--end-time", "nan"], "--end-time"),
     ("end_time_not_a_number", ["--end-time", "0.1s"], "--end-time"),

@@ -71,6 +71,28 @@ def test_convergence(heinrich_run, tmp_path):
 
 
 @pytest.mark.serial
+def test_dambreak_front_reads_the_runs_column(tmp_path):
+    """The 1 m x 2 m column (the peer codes' case): x/a and T from the run's own width a = 1 m, not
+    Koshizuka & Oka's 0.146 m; a column not twice as tall as wide is refused in one line."""
+    out = _run(tmp_path, "dambreak_1x2m.toml", "--spacing", "0.025", "--end-time", "0.25")
+    _script("dambreak_front.py", out)
+    rows = json.loads((out / "front.json").read_text())
+    assert rows[0]["Z"] == pytest.approx(1.0, abs=1e-9) and rows[0]["front_m"] == pytest.approx(1.0, abs=1e-9)
+    last = rows[-1]
+    assert last["T"] == pytest.approx(0.25 * math.sqrt(2 * 9.81 / 1.0))
+    assert last["front_m"] == pytest.approx(last["Z"] * 1.0)
+    assert 1.3 < last["front_m"] < 1.8  # the peers give 1.62-1.64 m at 0.25 s; a coarse run, loosely
+    assert abs(last["Z"] - last["mps"]) < 0.25 * last["mps"]
+    case = out / "case.toml"
+    case.write_text(case.read_text().replace("[0.0, 1.0, 0.0, 2.0]", "[0.0, 1.0, 0.0, 1.0]"))
+    (out / "front.json").unlink()
+    r = run_script("dambreak_front.py", [out])
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "twice as tall as it is wide" in lines[0], r.stderr
+    assert not (out / "front.json").exists()
+
+
+@pytest.mark.serial
 def test_dambreak_front(tmp_path):
     a = 0.146
     out = _run(tmp_path, "dambreak.toml", "--spacing", str(a / 20), "--end-time", "0.25")
