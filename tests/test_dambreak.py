@@ -106,8 +106,8 @@ def test_one_and_two_ranks_agree(shifting, t_end, tol):
 def test_peer_case_front_at_a_quarter_second():
     """The 1 m x 2 m column in a 4 m tank at dx = 1 cm (runs/dambreak_1x2m.toml), the case the
     peer codes were measured on: at t = 0.25 s DualSPHysics, PySPH's SISPH and SPlisHSPlasH put
-    the front 1.62-1.64 m from the left wall; within 2 % of 1.63 m (1.633 m measured), with no
-    fluid behind a wall line."""
+    the front 1.62-1.64 m from the left wall; within 2 % of 1.63 m (1.629 m measured at the case's
+    CFL 0.3, 1.628 m at CFL 0.2), with no fluid behind a wall line."""
     comm = MPI.COMM_WORLD
     sim = Simulation(case("dambreak_1x2m", end_s=0.25), comm)
     sim.initialise()
