@@ -148,6 +148,7 @@ class Case:
     checkpoint_keep: int = 2
     wall_response_cfl: float = 0.0  # solver.wall_response_cfl (physics.ppe.extension_dp)
     slide_response_cfl: float = 0.2  # solver.slide_response_cfl (physics.ppe.extension_dp)
+    slide_tangential_gradient: str = "slide"  # solver.slide_tangential_gradient (physics.ppe.neumann_dp)
     shifting_surface: str = "tangential"  # solver.shifting_surface (physics.shifting)
     realisation: int = 0  # --realisation (solver.realisation_offset): 0 is the lattice as built
 
@@ -306,6 +307,9 @@ SCHEMA = {
         "slide_response_cfl": (float, 0.2, lambda v: 0 <= v <= 1,
                                "C in [0, 1]: the slides' faces answer a fluid particle's approach over "
                                "max(dt, C h / max(u_max, sqrt(g h))) instead of one step, e.g. 0.2, or 0 for one step"),
+        "slide_tangential_gradient": (str, "slide", lambda v: v in ("slide", "fluid"),
+                                      "\"slide\" (the slide frame's hydrostatic estimate along a moving slide's faces) or "
+                                      "\"fluid\" (each fluid particle's own lagged pressure gradient)"),
         "fast_speed_m_s": (float, 0.0, _nonneg,
                            "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
                            "or 0 for 2 sqrt(g H) of the tallest water box"),
@@ -704,6 +708,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         collision_distance=s["collision_distance"], collision_restitution=s["collision_restitution"],
         artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         wall_response_cfl=s["wall_response_cfl"], slide_response_cfl=s["slide_response_cfl"],
+        slide_tangential_gradient=s["slide_tangential_gradient"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],

@@ -53,7 +53,7 @@ import numpy as np
 
 from .physics.kernels import pair_offset, w
 from .physics.neighbours import query_neighbour_lists
-from .physics.ppe import extension_dp
+from .physics.ppe import extension_dp, own_tangent_gradient
 
 
 @dataclass
@@ -250,14 +250,17 @@ class SlideMotion:
 
 
 @nb.njit(cache=True)
-def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body, t_resp):
+def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body, t_resp,
+                  fluid_g_minus_a, own_tangent):
     """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
     (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
     extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
     clamped at 0; points with no fluid near them (dry) get 0.
 
     ``normals`` point out of the body, ``g_minus_a`` is g minus the body's acceleration and
-    ``u_body`` its velocity (both 2-vectors).
+    ``u_body`` its velocity (both 2-vectors). With ``own_tangent`` the extension's tangential
+    gradient is each fluid particle's own lagged ``g - a_i`` (``fluid_g_minus_a[i]``), as the
+    PPE's pairs take it (``solver.slide_tangential_gradient = "fluid"``).
 
     Tried and not kept: the pressure probes' reading instead (each fluid particle's pressure
     carried along its corrector gradient, :func:`isph_mpi.physics.indicator.carried_pressure`),
@@ -277,8 +280,12 @@ def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0
                 continue
             x_iq, y_iq, r2 = pair_offset(x, i, points, q)
             wiq = w(np.sqrt(r2), h, kernel)
+            gx0, gy0 = g_minus_a[0], g_minus_a[1]
+            if own_tangent:
+                gx0, gy0 = own_tangent_gradient(gx0, gy0, fluid_g_minus_a[i, 0], fluid_g_minus_a[i, 1],
+                                                normals[q, 0], normals[q, 1])
             dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
-                              normals[q, 0], normals[q, 1], g_minus_a[0], g_minus_a[1], 1.0, rho0, dt, t_resp)
+                              normals[q, 0], normals[q, 1], gx0, gy0, 1.0, rho0, dt, t_resp)
             s += wiq * max(p[i] - dp, 0.0)
             ws += wiq
         if ws > 0.0:
@@ -303,7 +310,7 @@ def face_samples(spec, dx):
     return np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
 
 
-def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, t_resp):
+def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, t_resp, g_minus_a_all, own_tangent):
     """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
     about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
     slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
@@ -318,5 +325,6 @@ def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, 
     q = np.ascontiguousarray(pts[mine])
     ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * sim.h)
     pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), x_all, p_all, u_all, kind_all, ptr, idx,
-                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat, t_resp)
+                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat, t_resp,
+                       g_minus_a_all, bool(own_tangent))
     return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)

@@ -632,13 +632,15 @@ class Simulation:
             # slides' faces while their slide moves (a slide at rest answers within the step)
             moving = (s.kind_all == SLIDE) & np.any(s.vs_all != 0.0, axis=1)
             s.t_resp = np.where(moving, s.t_slide, np.where(s.kind_all == WALL, s.t_wall, 0.0))
+            # the faces of a moving slide take the fluid's own tangential gradient if the case asks
+            s.own_tangent = (moving if c.slide_tangential_gradient == "fluid" else np.zeros(s.n_all, bool)).astype(np.int8)
             div_u = s.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
             neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
             indptr, cols, vals, rhs = assemble_ppe(
                 s.xs_all, s.m_all, s.rho_c, s.kind_all, s.fs_all, s.col_all, s.p_surf_all, neg_src, s.g_minus_a,
                 s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, s.pf, self.h, rho0,
-                s.t_resp)
+                s.t_resp, s.own_tangent)
         with T("ppe_solve"):
             p_fluid, its, reason = self.solver.solve(s.n_rows, indptr, cols, vals, rhs, o.p[s.fluid],
                                                      same_ordering=not reordered)
@@ -670,14 +672,15 @@ class Simulation:
         with T("corrector"):
             gp = pressure_gradient(s.xs_all, s.m_all, s.rho_c, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all,
                                    dt, s.L, s.ptr, s.idx, n, s.pf, rho0,
-                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx, s.t_resp)
+                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx, s.t_resp,
+                                   s.own_tangent)
             s.v_new = s.v_star.copy()
             s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
             s.x_new = o.x.copy()
             s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
             self.last_pressure_field = (s.x_new.copy(), s.p, gp)
             s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
-                                    n, s.pw, rho0, s.t_resp)
+                                    n, s.pw, rho0, s.t_resp, s.own_tangent)
             for sel, _, _ in s.slide_moves:
                 s.x_new[sel] = s.x_star[sel]
                 s.v_new[sel] = s.v_star[sel]
@@ -686,7 +689,9 @@ class Simulation:
                 lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
                 for k, motion in enumerate(self.slides):
                     t_resp = s.t_slide if motion.state.v != 0.0 else 0.0
-                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi, t_resp)
+                    own = c.slide_tangential_gradient == "fluid" and motion.state.v != 0.0
+                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi, t_resp,
+                                            s.g_minus_a, own)
                     self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
 
     def _shift(self, s):

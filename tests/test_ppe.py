@@ -1,5 +1,6 @@
 """PPE assembly against the formula, symmetry, and a manufactured solution through PETSc."""
 import numpy as np
+import pytest
 from mpi4py import MPI
 
 from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of
@@ -20,7 +21,7 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
                         neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
                         np.zeros((n, 2)) if normal is None else normal, dt,
                         np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n,
-                        pf, h, RHO0, np.zeros(n))
+                        pf, h, RHO0, np.zeros(n), np.zeros(n, np.int8))
 
 
 def test_three_particle_matrix_by_hand():
@@ -111,7 +112,7 @@ def test_manufactured_solution_distributed(comm):
     indptr, cols, vals, rhs = assemble_ppe(
         x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
         np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
-        np.ones(n), ptr, idx, n, pf, h, RHO0, np.zeros(n_all))
+        np.ones(n), ptr, idx, n, pf, h, RHO0, np.zeros(n_all), np.zeros(n_all, np.int8))
     solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
     p, its, reason = solver.solve(n, indptr, cols, vals, rhs, np.zeros(n))
     assert reason > 0
@@ -119,3 +120,30 @@ def test_manufactured_solution_distributed(comm):
     # the Laplacian is exact up to the eta^2 regularisation and the lattice moments: ~1 %
     variation = (exact.max() - exact.min()) / p0
     assert err < 0.03 * variation, err
+
+
+def test_own_tangent_gradient_keeps_the_normal_part_and_takes_the_fluids_tangent():
+    """``solver.slide_tangential_gradient = "fluid"``: the extension's gradient is the boundary's
+    normal part plus the fluid particle's tangential part; where the fluid's g - a equals the
+    boundary's (water at rest in the slide's frame) it is the default extension with lambda = 1."""
+    from isph_mpi.physics.ppe import neumann_dp, own_tangent_gradient
+
+    n = np.array([0.6, 0.8])  # unit normal into the fluid
+    g0 = np.array([1.5, -9.0])  # the slide's g - a
+    f = np.array([-4.0, 2.0])  # the fluid particle's lagged g - a_i
+    gx, gy = own_tangent_gradient(g0[0], g0[1], f[0], f[1], n[0], n[1])
+    t = np.array([-n[1], n[0]])
+    assert np.dot([gx, gy], n) == pytest.approx(np.dot(g0, n), abs=1e-12)
+    assert np.dot([gx, gy], t) == pytest.approx(np.dot(f, t), abs=1e-12)
+    # a fluid particle i = 0 and a slide particle j = 1 moving together: the two forms agree when
+    # the fluid's g - a is the slide's, and differ by rho0 (f - g0)_t . x_ij otherwise
+    u = np.array([[0.3, -0.2], [0.3, -0.2]])
+    normal = np.array([[0.0, 0.0], n])
+    x_ij = np.array([0.004, 0.007])
+    for g_fluid, differ in ((g0, False), (f, True)):
+        gma = np.array([g_fluid, g0])
+        own = neumann_dp(0, 1, x_ij[0], x_ij[1], u, gma, normal, RHO0, 1e-3, np.zeros(2), np.array([0, 1], np.int8))
+        default = neumann_dp(0, 1, x_ij[0], x_ij[1], u, np.array([g0, g0]), normal, RHO0, 1e-3, np.zeros(2),
+                             np.zeros(2, np.int8))
+        expected = default + (RHO0 * np.dot((f - g0) - np.dot(f - g0, n) * n, x_ij) if differ else 0.0)
+        assert own == pytest.approx(expected, rel=1e-12, abs=1e-9)

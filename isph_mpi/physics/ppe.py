@@ -72,6 +72,28 @@ Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1):
   -3.90 at 0.36), g2 R^2 0.61 (0.69), crossings 855 (1,182); the dam breaks and BP04 have no
   slide and are unchanged bit for bit.
 
+The tangential part along a moving slide (``solver.slide_tangential_gradient``). The default,
+``"slide"``, is the hydrostatic estimate in the slide's frame above, ``lambda_i (g - a_slide)``
+tangential. ``"fluid"`` takes instead the fluid particle's own lagged ``g - a_i`` (its last
+pressure gradient over rho0, :func:`own_tangent_gradient`) on the faces of a moving slide, in the
+PPE pairs, the corrector, the boundary pressures and the slide's face force alike: the first-order
+Taylor extension of the fluid's own field, which differs from the default where the water
+accelerates along the face. Measured (``validate --quick``, 2 ranks, against the default):
+Zhou & Teng at 7 mm, g1 R^2 0.08 (-1.00), RMS 34 % (50 %) of the largest measured elevation, its
+leading trough -4.14 mm at 0.38 s (-4.57 at 0.43; measured -3.90 at 0.36), and a leading crest
+now found, 1.25 mm at 1.00 s (measured 1.92 at 1.06); g2 R^2 0.76 (0.61), RMS 21 % (27 %),
+trough -10.65 mm at 0.98 s (-11.58 at 1.00; measured -11.21 at 0.96), crest 5.79 mm (7.27;
+measured 6.78); crossings 1,083 (855). Heinrich, the 4 against 2 cm gauge differences over 3 s
+9.2 / 4.4 / 3.5 mm (7.5 / 5.2 / 3.6), crossings 1,089 (1,332), wedge peak speed 1.083 m/s
+(1.043), stop 0.986 s (0.983), leading crest at x = 3 m 6.64 cm (6.73), run-up 10.5 cm
+(10.2). The dam breaks, BP04 and the still tank have no moving slide and do not change. Not the
+default yet: the README's slide figures (1 cm, the step halvings, the 20 m flume, BP11 at 4 mm)
+are measured with ``"slide"`` and wait to be measured again. Taking the fluid's tangential
+gradient on the fixed walls too was measured and not kept: the Lobovsky p1 first rise 2.31
+(2.49; measured 2.43) and peak 7.9 (6.6), the BP04 d/10 volume +0.70 % (+0.48), Heinrich's 4
+against 2 cm g3 10.4 mm, against a Buchner impact at 2.66 (2.75; measured 2.59), plateau 0.36
+(0.28) and a 1 m x 2 m volume of +0.43 % (+0.53).
+
 Tried and withdrawn (each broke the still tank or the dam break): a one-sided normal
 part (no suction; it also removed the support of water under a slide's overhang), and treating
 wall points whose extension is negative as air (p = 0).
@@ -165,15 +187,30 @@ def extension_dp(x_ij, y_ij, du_x, du_y, nx, ny, gx0, gy0, lam, rho0, dt, dt_wal
 
 
 @nb.njit(cache=True, inline="always")
-def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp):
+def own_tangent_gradient(gx0, gy0, fx, fy, nx, ny):
+    """``g0`` (the boundary's ``g - a``) with its tangential part replaced by that of the fluid
+    particle's lagged ``f = g - a_i`` (its last pressure gradient over rho0): the extension's
+    gradient for ``solver.slide_tangential_gradient = "fluid"`` (module docstring)."""
+    gn = gx0 * nx + gy0 * ny
+    fn = fx * nx + fy * ny
+    return gn * nx + fx - fn * nx, gn * ny + fy - fn * ny
+
+
+@nb.njit(cache=True, inline="always")
+def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
     ``g_minus_a[j]`` is gravity minus the boundary's acceleration, ``g_minus_a[i]`` the fluid
     particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring); ``t_resp[j]`` the
-    boundary particle's response time (0: one step).
+    boundary particle's response time (0: one step); ``own_tangent[j]`` nonzero takes the
+    tangential gradient from the fluid particle instead (:func:`own_tangent_gradient`).
     """
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
+    if own_tangent[j] != 0:
+        gx, gy = own_tangent_gradient(gx0, gy0, g_minus_a[i, 0], g_minus_a[i, 1], normal[j, 0], normal[j, 1])
+        return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
+                            normal[j, 0], normal[j, 1], gx, gy, 1.0, rho0, dt, t_resp[j])
     g2 = gx0 * gx0 + gy0 * gy0
     lam = 0.0
     if g2 > 0.0:
@@ -184,7 +221,7 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp):
 
 @nb.njit(cache=True)
 def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0, t_resp):
+                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0, t_resp, own_tangent):
     """Owned CSR rows of the PPE matrix with global (PETSc) column ids, sorted per row.
 
     One row per owned fluid particle, in owned order; ``col`` numbers fluid particles only.
@@ -209,6 +246,8 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
         by scaling the row, so that the matrix stays symmetric positive definite.
     pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.neighbours.build_pairs`).
     t_resp : (n,) response time of each boundary particle (s; 0: one step, :func:`extension_dp`).
+    own_tangent : (n,) int8, nonzero where a boundary particle takes the fluid particle's own
+        tangential gradient (:func:`neumann_dp`).
 
     Returns
     -------
@@ -255,7 +294,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
             my += b * y_ij
             if kind[j] != 0:
                 # Neumann pair: b (p_i - p_j) is known
-                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp)
+                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
                 continue
             vals[diag] += b
             if fs[j] == 1:
@@ -289,7 +328,8 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
 
 @nb.njit(cache=True)
-def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0, t_resp):
+def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0, t_resp,
+                      own_tangent):
     """Pressure of owned boundary particles: the Shepard average over fluid neighbours of the
     pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction); fluid entries are
     returned unchanged."""
@@ -305,7 +345,7 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
                 continue
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
             wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
-            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp), 0.0)
+            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent), 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
     return out

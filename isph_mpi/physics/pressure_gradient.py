@@ -82,11 +82,12 @@ GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1, "contact": 2}
 
 @nb.njit(cache=True)
 def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, pf,
-                      rho0, form, contact_rows, dx, t_resp):
+                      rho0, form, contact_rows, dx, t_resp, own_tangent):
     """Pressure gradient (Pa/m) at the first ``n_local`` particles (0 for boundary particles).
 
     ``contact_rows`` (owned, bool) says where the ``contact`` form adds its contact term; ``dx``
-    is its range; ``t_resp`` (n,) the boundary particles' response times (0: one step).
+    is its range; ``t_resp`` (n,) the boundary particles' response times (0: one step) and
+    ``own_tangent`` (n,) where they take the fluid's own tangential gradient.
 
     A boundary neighbour ``j`` of fluid particle ``i`` carries the pressure of the Neumann pair
     of :func:`isph_mpi.physics.ppe.neumann_dp`.
@@ -108,7 +109,7 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
             f = pf[k]
             p_j = p[j]
             if kind[j] != 0:
-                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp)
+                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
             if contact and r2_ij < dx * dx and p[i] + p_j > 0.0:
                 cc = min(1.0, 4.0 * (dx - np.sqrt(r2_ij)) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
                 cx += cc * x_ij
