@@ -86,9 +86,15 @@ trough -10.65 mm at 0.98 s (-11.58 at 1.00; measured -11.21 at 0.96), crest 5.79
 measured 6.78); crossings 1,083 (855). Heinrich, the 4 against 2 cm gauge differences over 3 s
 9.2 / 4.4 / 3.5 mm (7.5 / 5.2 / 3.6), crossings 1,089 (1,332), wedge peak speed 1.083 m/s
 (1.043), stop 0.986 s (0.983), leading crest at x = 3 m 6.64 cm (6.73), run-up 10.5 cm
-(10.2). The dam breaks, BP04 and the still tank have no moving slide and do not change. Not the
-default yet: the README's slide figures (1 cm, the step halvings, the 20 m flume, BP11 at 4 mm)
-are measured with ``"slide"`` and wait to be measured again. Taking the fluid's tangential
+(10.2). The dam breaks, BP04 and the still tank have no moving slide and do not change. At the
+Zhou & Teng case's 4 mm (its setting since): g2 RMS 11 % (13 %), R^2 0.935 (0.904), trough -13 %
+(-20 %), crest +3 % (+10 %); g1 RMS 27 % (36 %), R^2 0.41 (-0.03), trough 17 % (26 %) too deep;
+crossings 3,045 (12,614); at 6 mm (tests/test_zhou_teng.py) the g1 trough -4.17 mm against the
+measured -3.90 (-5.76 before). Heinrich keeps ``"slide"``: halving the step (CFL 0.2 against 0.1,
+2 cm, 3 s) moves its gauges by 0.53 / 0.27 / 0.23 mm RMS to 1.5 s and 2.6 / 1.4 / 0.9 mm to 3 s
+(``"slide"``: 0.44 / 0.33 / 0.25 and 3.3 / 1.8 / 0.9), but its wedge's speed by 2.6 % at 0.8 s
+and its peak speed from 1.083 to 1.046 m/s (``"slide"``: 0.05 %): the lagged accelerations
+``a_i`` of the fluid next to the faces carry the step into the wedge's face force. Taking the fluid's tangential
 gradient on the fixed walls too was measured and not kept: the Lobovsky p1 first rise 2.31
 (2.49; measured 2.43) and peak 7.9 (6.6), the BP04 d/10 volume +0.70 % (+0.48), Heinrich's 4
 against 2 cm g3 10.4 mm, against a Buchner impact at 2.66 (2.75; measured 2.59), plateau 0.36
