@@ -94,7 +94,12 @@ measured -3.90 (-5.76 before). Heinrich keeps ``"slide"``: halving the step (CFL
 2 cm, 3 s) moves its gauges by 0.53 / 0.27 / 0.23 mm RMS to 1.5 s and 2.6 / 1.4 / 0.9 mm to 3 s
 (``"slide"``: 0.44 / 0.33 / 0.25 and 3.3 / 1.8 / 0.9), but its wedge's speed by 2.6 % at 0.8 s
 and its peak speed from 1.083 to 1.046 m/s (``"slide"``: 0.05 %): the lagged accelerations
-``a_i`` of the fluid next to the faces carry the step into the wedge's face force. Taking the fluid's tangential
+``a_i`` of the fluid next to the faces carry the step into the wedge's face force (a collision
+impulse enters ``a_i`` as dv/dt). Measured once, outside this code: the corrector's own pressure
+gradient of the last step, carried as particle state, in place of ``rho0 (g - a_i)``: the wedge's
+peak speed 1.043 / 1.038 m/s at CFL 0.2 / 0.1 (0.55 % apart), its gauges 0.33 / 0.22 / 0.19 mm
+RMS apart to 1.5 s and 9.2 / 1.2 / 1.2 mm to 3 s (x = 3 m: the splash's chaos), crossings 702
+(CFL 0.2). That is the next step for the free wedge. Taking the fluid's tangential
 gradient on the fixed walls too was measured and not kept: the Lobovsky p1 first rise 2.31
 (2.49; measured 2.43) and peak 7.9 (6.6), the BP04 d/10 volume +0.70 % (+0.48), Heinrich's 4
 against 2 cm g3 10.4 mm, against a Buchner impact at 2.66 (2.75; measured 2.59), plateau 0.36
