@@ -99,7 +99,9 @@ impulse enters ``a_i`` as dv/dt). Measured once, outside this code: the correcto
 gradient of the last step, carried as particle state, in place of ``rho0 (g - a_i)``: the wedge's
 peak speed 1.043 / 1.038 m/s at CFL 0.2 / 0.1 (0.55 % apart), its gauges 0.33 / 0.22 / 0.19 mm
 RMS apart to 1.5 s and 9.2 / 1.2 / 1.2 mm to 3 s (x = 3 m: the splash's chaos), crossings 702
-(CFL 0.2). That is the next step for the free wedge. Taking the fluid's tangential
+(CFL 0.2). But on Zhou & Teng it is worse: at 7 mm g2 R^2 0.70 and g1 -0.40 (0.76 and 0.08 with
+``g - a_i``), and at 4 mm the run went unstable at 0.61 s (a particle thrown out of the domain at
+2.7 m/s), so it was not kept. Taking the fluid's tangential
 gradient on the fixed walls too was measured and not kept: the Lobovsky p1 first rise 2.31
 (2.49; measured 2.43) and peak 7.9 (6.6), the BP04 d/10 volume +0.70 % (+0.48), Heinrich's 4
 against 2 cm g3 10.4 mm, against a Buchner impact at 2.66 (2.75; measured 2.59), plateau 0.36
