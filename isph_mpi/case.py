@@ -309,7 +309,7 @@ SCHEMA = {
                                "max(dt, C h / max(u_max, sqrt(g h))) instead of one step, e.g. 0.2, or 0 for one step"),
         "slide_tangential_gradient": (str, "slide", lambda v: v in ("slide", "fluid"),
                                       "\"slide\" (the slide frame's hydrostatic estimate along a moving slide's faces) or "
-                                      "\"fluid\" (each fluid particle's own lagged pressure gradient)"),
+                                      "\"fluid\" (each fluid particle's own lagged g - a, rho0 (g - a) estimating its pressure gradient)"),
         "fast_speed_m_s": (float, 0.0, _nonneg,
                            "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
                            "or 0 for 2 sqrt(g H) of the tallest water box"),

@@ -74,8 +74,9 @@ Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1):
 
 The tangential part along a moving slide (``solver.slide_tangential_gradient``). The default,
 ``"slide"``, is the hydrostatic estimate in the slide's frame above, ``lambda_i (g - a_slide)``
-tangential. ``"fluid"`` takes instead the fluid particle's own lagged ``g - a_i`` (its last
-pressure gradient over rho0, :func:`own_tangent_gradient`) on the faces of a moving slide, in the
+tangential. ``"fluid"`` takes instead the fluid particle's own lagged ``g - a_i`` (its pressure
+gradient over rho0 as the last step's motion shows it, viscous and collision changes included;
+:func:`own_tangent_gradient`) on the faces of a moving slide, in the
 PPE pairs, the corrector, the boundary pressures and the slide's face force alike: the first-order
 Taylor extension of the fluid's own field, which differs from the default where the water
 accelerates along the face. Measured (``validate --quick``, 2 ranks, against the default):
@@ -202,7 +203,8 @@ def extension_dp(x_ij, y_ij, du_x, du_y, nx, ny, gx0, gy0, lam, rho0, dt, dt_wal
 @nb.njit(cache=True, inline="always")
 def own_tangent_gradient(gx0, gy0, fx, fy, nx, ny):
     """``g0`` (the boundary's ``g - a``) with its tangential part replaced by that of the fluid
-    particle's lagged ``f = g - a_i`` (its last pressure gradient over rho0): the extension's
+    particle's lagged ``f = g - a_i`` (the last step's pressure gradient over rho0 as its motion
+    shows it, viscous and collision changes included): the extension's
     gradient for ``solver.slide_tangential_gradient = "fluid"`` (module docstring)."""
     gn = gx0 * nx + gy0 * ny
     fn = fx * nx + fy * ny
