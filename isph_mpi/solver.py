@@ -633,7 +633,7 @@ class Simulation:
             moving = (s.kind_all == SLIDE) & np.any(s.vs_all != 0.0, axis=1)
             s.t_resp = np.where(moving, s.t_slide, np.where(s.kind_all == WALL, s.t_wall, 0.0))
             # the faces of a moving slide take the fluid's own tangential gradient if the case asks
-            s.own_tangent = (moving if c.slide_tangential_gradient == "fluid" else np.zeros(s.n_all, bool)).astype(np.int8)
+            s.own_tangent = (moving & (c.slide_tangential_gradient == "fluid")).astype(np.int8)
             div_u = s.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
             neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))

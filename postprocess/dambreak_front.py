@@ -10,12 +10,13 @@ peer codes' case (runs/dambreak_1x2m.toml). Both references are for a column twi
 is wide (Martin & Moyce's n^2 = 2), so a run of another shape is refused.
 """
 import json
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
+
+from isph_mpi.case import CaseError, load_case
 
 G = 9.81
 
@@ -24,10 +25,12 @@ def column(out):
     """``(x0, a)``: the back face and the width of the run's water column (its first water box),
     after checking that the column is twice as tall as it is wide."""
     try:
-        case = tomllib.loads((Path(out) / "case.toml").read_text())
-        x0, x1, y0, y1 = (float(v) for v in case["water"][0]["box_m"])
-    except (tomllib.TOMLDecodeError, KeyError, IndexError, TypeError, ValueError) as exc:
-        fail(f"{out}/case.toml: no water column box in it ({exc}); give the output folder of a dam-break run")
+        water = load_case(Path(out) / "case.toml").water  # the run's own copy, validated as a run reads it
+    except CaseError as exc:
+        fail(str(exc))
+    if not water:
+        fail(f"{out}/case.toml: no water box; give the output folder of a dam-break run")
+    x0, x1, y0, y1 = water[0].box_m
     a, hgt = x1 - x0, y1 - y0
     if not abs(hgt / a - 2.0) < 1e-6:
         fail(f"{out}: the water column is {a:g} m wide and {hgt:g} m tall; the references (Martin & Moyce "

@@ -223,13 +223,13 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, ow
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
     if own_tangent[j] != 0:
-        gx, gy = own_tangent_gradient(gx0, gy0, g_minus_a[i, 0], g_minus_a[i, 1], normal[j, 0], normal[j, 1])
-        return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
-                            normal[j, 0], normal[j, 1], gx, gy, 1.0, rho0, dt, t_resp[j])
-    g2 = gx0 * gx0 + gy0 * gy0
-    lam = 0.0
-    if g2 > 0.0:
-        lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
+        gx0, gy0 = own_tangent_gradient(gx0, gy0, g_minus_a[i, 0], g_minus_a[i, 1], normal[j, 0], normal[j, 1])
+        lam = 1.0
+    else:
+        g2 = gx0 * gx0 + gy0 * gy0
+        lam = 0.0
+        if g2 > 0.0:
+            lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
                         normal[j, 0], normal[j, 1], gx0, gy0, lam, rho0, dt, t_resp[j])
 
@@ -360,7 +360,8 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
                 continue
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
             wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
-            s += wij * max(p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent), 0.0)
+            dp = neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
+            s += wij * max(p[i] - dp, 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
     return out
