@@ -79,7 +79,22 @@ DEFAULTS = {
     # GAMG tuned on the 20k dam break (bench, 2 ranks): no aggressive (squared-graph)
     # coarsening on the first level, whose graph product was 40 % of the set-up, and one
     # smoothing sweep per level; with the preconditioner kept 10 steps the solve fell from
-    # 0.95 s to 0.62 s per 40 steps (11.4 -> 11.8 iterations)
+    # 0.95 s to 0.62 s per 40 steps (11.4 -> 11.8 iterations).
+    # Measured and not kept, on the 1 m x 2 m dam break at 1 cm to 0.5 s (2 ranks, runs
+    # alternated in the same minutes; PETSc's own time there is 13.0 s, of which 4.45 s in 105
+    # GAMG set-ups, 72 of them after a migration, and 8.6 s in 546 solves of 18.3 iterations):
+    # * BoomerAMG (hypre 2.32, PETSc built with it from Debian's source tarball, since PETSc's
+    #   download from GitHub is not reachable here; HMIS coarsening, ext+i interpolation,
+    #   P_max 4, Chebyshev smoothing, the best of seven settings on a dumped 20,000-row matrix:
+    #   set-up 29.7 against 40.4 ms, a solve 8.3 against 10.5 ms, 6 against 15 iterations):
+    #   27.4 / 27.9 s against 28.1 / 28.6 s, PPE 12.7 / 13.0 against 13.2 / 13.5 s, 8.6
+    #   iterations a step against 18.3. Kept every 5 or 20 steps instead of 10: 28.3 / 28.4 s.
+    #   Within the machine's scatter, for a longer build and another source to fetch;
+    # * -pc_gamg_mis_k_minimum_degree_ordering: 12 against 15 iterations and a solve 16 %
+    #   shorter on the dumped matrix, but 16.1 against 18.3 iterations and 30.0 / 33.2 s
+    #   against 30.1 / 30.9 s in the run; -pc_gamg_coarse_eq_limit 2000, 12 iterations and the
+    #   same times on the dumped matrix; -pc_gamg_agg_nsmooths 0, set-up 29 ms but 47
+    #   iterations (solve 25.7 ms).
     "pc_gamg_aggressive_coarsening": "0",
     "mg_levels_ksp_max_it": "1",
 }

@@ -99,7 +99,12 @@ def build_pairs(x, n_query, n_all, h, kernel, size_hint, kind):
     not fit), so that the step's largest arrays are not allocated and freed twice a step. The
     heap recycles those blocks anyway: the bench's memory stayed within its scatter (20k, 2
     ranks: 1,912-2,061 against 1,887-1,983 bytes per particle, alternated), and the neighbour
-    phase ran 10 % slower at 100k (2.66 / 2.71 against 2.40 / 2.47 s per 40 steps).
+    phase ran 10 % slower at 100k (2.66 / 2.71 against 2.40 / 2.47 s per 40 steps). Also
+    withdrawn: the search storing each accepted pair's r^2 (in the array that then becomes
+    ``pw``), so that this pass streams it instead of reading the positions again. The same
+    results bit for bit, but on a jittered 12k lattice, 200 calls alternated, 3.70 against
+    3.44 ms at best (medians 5.00 / 4.82 against 4.64 / 4.57): the positions of a row's
+    neighbours are still in cache when this pass reads them.
     """
     ptr, idx = _query(x[:n_query], x, n_all, 2.0 * h, size_hint, CELLS_PER_RADIUS, kind)
     pw = np.empty(len(idx))
