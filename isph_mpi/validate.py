@@ -92,6 +92,10 @@ def _near(ref, d):
 # impact), run on the development machine: the largest count of fluid particles faster than
 # 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
 PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
+# interFoam (OpenFOAM v1912, VOF with air, 2 cm cells; README, Validation) on the same flow: the
+# water faster than 8.9 m/s at 0.80 s, 0.041 m^2, in particles of dx^2 at each spacing
+VOF_FAST = {0.02: "VOF (interFoam, 2 cm cells): the water of 103 (0.80 s), up to 16.1 m/s",
+            0.01: "VOF (interFoam, 2 cm cells): the water of 414 (0.80 s), up to 16.1 m/s"}
 
 #: Every band the validation holds, beside its reference: the one table the items score against
 #: and the report prints (the issues' "must show"; the README's figures come from the report).
@@ -257,7 +261,7 @@ def front_1x2m(v: Validation):
     it.rows.append(scored("front_1x2m.fast_after_impact", f"most fluid particles faster than 2 sqrt(g H) = "
                           f"{ritter:.2f} m/s in a snapshot after the impact (0.65 s)", n_fast,
                           f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
-                          reference=None if dx == 0.02 else ""))
+                          reference=(f"{PYSPH_2CM}; " if dx == 0.02 else "") + VOF_FAST[dx]))
     it.rows += health_rows(s, end)
     it.runs.append((f"dx = {dx:g} m", s))
     return it
