@@ -16,13 +16,16 @@ own use and stops it at the end. It must do so before it imports ``paraview.simp
 session that import opens asks the display what it can render once, and a render window made
 without one dies with SIGSEGV in XSync at the first render.
 
-Debian's ParaView 5.11 also dies now and then in its X render window (SIGSEGV in XSync from
-``vtkXRenderWindowInteractor::Initialize``), and then at every render on that Xvfb: on the
-development machine 4 of 8 Xvfb servers failed five renders out of five, and the failures seen
-were on display :0. So with ``--png`` this script renders in a second pvpython process, and
-where it started the display itself, a render that dies by a signal is tried again on a fresh
-Xvfb, up to five times (10 of 10 pictures made, two of them at the second attempt); any other
-failure is final.
+With ``--png`` this script renders in a second pvpython process, and where it started the
+display itself, a render that dies by a signal is tried again on a fresh Xvfb, up to ten times;
+any other failure is final. Some of the renders that died (SIGABRT "bad X server connection",
+SIGSEGV in XSync; a CI run failed five attempts of five) were on an Xvfb that had already exited: this
+script closed the pipe on which Xvfb reports its display number after the number's first byte,
+before the newline, and Xvfb exits when that second write fails. It now reads up to the newline:
+8 of 8 servers started answered, against 3 of 8 before. Renders still die on a live server now
+and then ("bad X server connection" at the first window, 3 of 9 attempts on one busy afternoon,
+with or without a pause after the server's start), independently from attempt to attempt, so
+ten attempts leave a failure of all of them at well under one in a thousand.
 
 This script runs inside pvpython (Debian's ``python3-paraview``), not in the project's venv.
 """
@@ -67,8 +70,17 @@ def _display():
     proc = subprocess.Popen([xvfb, "-displayfd", str(w), "-screen", "0", "1920x1080x24", "-nolisten", "tcp"],
                             pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(w)
-    number = os.read(r, 32).decode().strip()  # Xvfb writes its display number once it is ready
+    # Xvfb writes its display number and a newline once it is ready, in two writes: read up to
+    # the newline before closing the pipe, or the second write fails and Xvfb exits ("Cannot
+    # write display number to fd"), leaving a display number with no server behind it
+    data = b""
+    while not data.endswith(b"\n"):
+        chunk = os.read(r, 32)
+        if not chunk:
+            break
+        data += chunk
     os.close(r)
+    number = data.decode().strip()
     if not number:
         sys.exit("paraview_parts: Xvfb did not start; set DISPLAY to an X display")
     def stop():
@@ -83,13 +95,14 @@ def _display():
 
 
 RENDERER = "ISPH_PARAVIEW_RENDERER"  # set in the process that renders (see the module docstring)
+ATTEMPTS = 10  # renders tried, each on a fresh Xvfb (module docstring)
 
 
 def _render_in_child(argv):
     """``--png`` in the parent: a display here (a fresh Xvfb for each attempt, where none is
     set), the work in a child pvpython; returns the child's exit status."""
     exe = os.path.realpath("/proc/self/exe") if os.path.exists("/proc/self/exe") else shutil.which("pvpython")
-    for attempt in range(1, 6):
+    for attempt in range(1, ATTEMPTS + 1):
         stop = _display()
         display = os.environ.get("DISPLAY")
         r = subprocess.run([exe, os.path.abspath(__file__), *argv], env=dict(os.environ, **{RENDERER: "1"}))
@@ -98,7 +111,7 @@ def _render_in_child(argv):
         if r.returncode >= 0:
             return r.returncode
         print(f"paraview_parts: pvpython died by signal {-r.returncode} while rendering on display {display} "
-              f"(attempt {attempt} of 5)", file=sys.stderr)
+              f"(attempt {attempt} of {ATTEMPTS})", file=sys.stderr)
     return 1
 
 
