@@ -92,10 +92,10 @@ def _near(ref, d):
 # impact), run on the development machine: the largest count of fluid particles faster than
 # 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
 PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
-# interFoam (OpenFOAM v1912, VOF with air, 2 cm cells; README, Validation) on the same flow: the
-# water faster than 8.9 m/s at 0.80 s, 0.041 m^2, in particles of dx^2 at each spacing
+# interFoam (OpenFOAM v1912, VOF with air; README, Validation) on the same flow: the water
+# faster than 8.9 m/s at 0.80 s (0.041 m^2 with 2 cm cells, 0.040 with 1 cm), in particles of dx^2
 VOF_FAST = {0.02: "VOF (interFoam, 2 cm cells): the water of 103 (0.80 s), up to 16.1 m/s",
-            0.01: "VOF (interFoam, 2 cm cells): the water of 414 (0.80 s), up to 16.1 m/s"}
+            0.01: "VOF (interFoam, 1 cm cells): the water of 398 (0.80 s), up to 14.3 m/s"}
 
 #: Every band the validation holds, beside its reference: the one table the items score against
 #: and the report prints (the issues' "must show"; the README's figures come from the report).
