@@ -152,7 +152,8 @@ def query_neighbour_lists(points, x, n_all, radius, size_hint=0, cells_per_radiu
 def _query(points, x, n_all, radius, size_hint, cells_per_radius, kind):
     """CSR lists of the particles among the first ``n_all`` of ``x`` within ``radius`` of each of
     ``points``. With ``kind`` of the points (``len(kind) >= len(points)``; empty: no filter), a
-    point whose kind is not fluid (0) lists fluid particles only. Only the particles are binned; points outside their bounding box see the cells they overlap.
+    point whose kind is not fluid (0) lists fluid particles only. Only the particles are binned;
+    points outside their bounding box see the cells they overlap.
 
     One sweep: the index array is sized from ``size_hint`` (or 24 per point), grows by half
     when a point's candidates might not fit, and is trimmed at the end. The cell grid covers
