@@ -3,14 +3,13 @@
 Under ``mpirun -n N`` every rank parses the same arguments and validates the same case file, so
 a bad case ends all ranks with exit status 2 and one message (from rank 0). Before anything is
 allocated or written, the run is also refused (exit 2, one line) if its estimated memory is more
-than the machine has (:mod:`isph_mpi.memory`), if PETSc refuses its PPE options, or if the output
+than the machine has (:mod:`isph_mpi.model.memory`), if PETSc refuses its PPE options, or if the output
 folder cannot be made; rank 0 checks these and tells the others. A run that goes unstable ends
 all ranks with exit status 3. Any other exception aborts the whole MPI job (the semantics of
 ``python -m mpi4py``) instead of leaving the other ranks waiting.
 """
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import os
@@ -18,30 +17,7 @@ import shutil
 import sys
 from pathlib import Path
 
-EXIT_BAD_INPUT = 2
-EXIT_RUN_FAILED = 3
-
-
-def fail(label, message, code=EXIT_BAD_INPUT, rank=0):
-    """End with ``label: error: message`` on stderr (from rank 0 only) and exit status ``code``:
-    the one answer to bad input of the command line, ``validate`` and the post-processing
-    scripts."""
-    if rank == 0:
-        print(f"{label}: error: {message}", file=sys.stderr)
-    sys.exit(code)
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse with a usage error as one line (:func:`fail`, from rank 0) and exit status 2, not
-    a usage block from every rank. ``label`` starts the line."""
-
-    rank = 0
-    label = "isph_mpi"
-
-    def error(self, message):
-        fail(self.label, f"{message}; see {self.prog} --help", rank=self.rank)
-
-
+from .cmdline import EXIT_BAD_INPUT, EXIT_RUN_FAILED, OneLineParser, fail, split_petsc_options
 
 def _max_memory_gb(text):
     v = float(text)
@@ -87,31 +63,6 @@ def _run_parser(rank=0):
     return p
 
 
-def _split_petsc(argv):
-    """Split argv into our arguments and PETSc options (``-name [value]`` with a single dash)."""
-    ours, petsc = [], []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        if a.startswith("-") and not a.startswith("--") and len(a) > 2 and not _is_number(a):
-            petsc.append(a)
-            if i + 1 < len(argv) and (not argv[i + 1].startswith("-") or _is_number(argv[i + 1])):
-                petsc.append(argv[i + 1])
-                i += 1
-        else:
-            ours.append(a)
-        i += 1
-    return ours, petsc
-
-
-def _is_number(s):
-    try:
-        float(s)
-        return True
-    except ValueError:
-        return False
-
-
 def _fail(rank, code, message):
     fail("isph_mpi", message, code, rank)
 
@@ -136,7 +87,7 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "validate":
         # a serial driver that starts mpirun itself: it must not initialise MPI
-        from .validate import main as validate_main
+        from .checks.validate import main as validate_main
 
         return validate_main(argv[1:])
     from mpi4py import MPI
@@ -145,7 +96,7 @@ def main(argv=None):
     rank = comm.Get_rank()
     try:
         if argv and argv[0] == "bench":
-            from .bench import main as bench_main
+            from .checks.bench import main as bench_main
 
             return bench_main(argv[1:])
         if argv and argv[0] == "check":
@@ -164,7 +115,7 @@ def main(argv=None):
 
 
 def _load(case_path, rank, spacing=None, end_time=None, realisation=None):
-    from .case import CaseError, load_case
+    from .model.case import CaseError, load_case
 
     try:
         case = load_case(case_path)
@@ -186,15 +137,15 @@ def _check(argv, comm, rank):
     args = p.parse_args(argv)
     case = _load(args.case, rank, spacing=args.spacing)
     _check_memory(case, comm, args)
-    from .memory import estimate_bytes
-    from .solver import FLUID, generate_particles
+    from .model.memory import estimate_bytes
+    from .simulation.solver import FLUID, generate_particles
 
     x, kind, _, _ = generate_particles(case)
     n_f = int((kind == FLUID).sum())
     if rank == 0:
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
               f"about {estimate_bytes(case, comm.Get_size()) / 1e6:.0f} MB for a run on {comm.Get_size()} "
-              f"rank{'s' if comm.Get_size() > 1 else ''} (isph_mpi.memory)")
+              f"rank{'s' if comm.Get_size() > 1 else ''} (isph_mpi.model.memory)")
     if args.plot:
         _on_rank0(comm, lambda: _plot(case, x, kind, Path(args.plot)), OutputError)
         if rank == 0:
@@ -235,8 +186,8 @@ def _on_rank0(comm, fn, *errors):
 
 def _check_memory(case, comm, args):
     """Refuse a case that needs more memory than the machine has (before anything is allocated)."""
-    from .case import CaseError
-    from .memory import available_bytes, check_memory
+    from .model.case import CaseError
+    from .model.memory import available_bytes, check_memory
 
     given = args.max_memory is not None
     key = "--spacing" if args.spacing is not None else "particles.spacing_m"
@@ -245,7 +196,7 @@ def _check_memory(case, comm, args):
 
 
 def _run(argv, comm, rank):
-    ours, petsc_args = _split_petsc(argv)
+    ours, petsc_args = split_petsc_options(argv)
     args = _run_parser(rank).parse_args(ours)
     case = _load(args.case, rank, spacing=args.spacing, end_time=args.end_time, realisation=args.realisation)
     _check_memory(case, comm, args)
@@ -263,8 +214,8 @@ def _run(argv, comm, rank):
         _on_rank0(comm, lambda: _prepare_output(out, case, args.force), OutputError)
     comm.Barrier()
     _setup_logging(rank, args.quiet, out / "run.log")
-    from .run import run_case
-    from .solver import RunFailure
+    from .simulation.run import run_case
+    from .simulation.solver import RunFailure
 
     try:
         progress = None if args.quiet else ("bar" if sys.stderr.isatty() else "log")

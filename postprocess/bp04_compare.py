@@ -39,9 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
-from isph_mpi import wave as solitary
-from isph_mpi.analysis import best_shift, read_series, rms, running_median
-from isph_mpi.case import parse_case
+from isph_mpi.model import wave as solitary
+from isph_mpi.checks.analysis import best_shift, read_series, rms, running_median
+from isph_mpi.model.case import parse_case
 
 BP04 = DATA / "nthmp_bp04_solitary_wave_simple_beach_lab"
 PROFILE_TIMES = (15, 20, 25, 30)  # t/T of profiles/Case0_3_tNN.txt
@@ -106,7 +106,7 @@ def top_particle_surface(x, kind, ax):
 
 def indicator_surface(x, kind, ax, xb_points):
     """The surface at benchmark x ``xb_points`` (m) as the gauges find it
-    (:mod:`isph_mpi.monitors`): up a vertical line from the bed, where the kernel-smoothed fluid
+    (:mod:`isph_mpi.simulation.monitors`): up a vertical line from the bed, where the kernel-smoothed fluid
     indicator first drops through 1/2 (sampled every dx/4, interpolated); spray above the water
     column does not count; a line with no wet point (the dry beach, a film thinner than about
     dx/2) reads the bed."""

@@ -31,7 +31,7 @@ Two diagnostics go with it (never applied to the figures above):
   whether the flow is in time with the slide where the gauges are not.
 
 ``--reference DIR`` adds a second model to the gauge plot and to bp11.json (with its own scores),
-e.g. the linear potential-flow solution of the same case (``python -m isph_mpi.potential_flow
+e.g. the linear potential-flow solution of the same case (``python -m isph_mpi.checks.potential_flow
 runs/zhou_teng_2010_case_a.toml --out DIR``), which shows what the case's inputs alone give.
 """
 import json
@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
-from isph_mpi.analysis import best_shift, compare_gauge, read_series, rms
+from isph_mpi.checks.analysis import best_shift, compare_gauge, read_series, rms
 
 BP11 = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A"
 GAUGES = ("g1", "g2")
@@ -53,7 +53,7 @@ RECORD_OFFSET_S = 0.064
 
 def compare_gauges(out_dir, data_dir=BP11, t_end=2.0, record_offset=RECORD_OFFSET_S):
     """Scores of gauges g1 and g2 of ``out_dir`` against the record whose times are shifted by
-    ``record_offset`` (s): a dict gauge -> :func:`isph_mpi.analysis.compare_gauge` plus the
+    ``record_offset`` (s): a dict gauge -> :func:`isph_mpi.checks.analysis.compare_gauge` plus the
     best-shift diagnostic."""
     w = np.loadtxt(next(Path(data_dir).glob("W*.dat")))
     t_rec = w[:, 0] + record_offset
@@ -87,7 +87,7 @@ def compare(out_dir, data_dir=BP11, t_end=2.0, record_offset=RECORD_OFFSET_S):
 
 def model_piv(out_dir):
     """Model velocity at the PIV points from the snapshots: times (n,), u and v (n, 5) in m/s."""
-    from isph_mpi.case import load_case
+    from isph_mpi.model.case import load_case
     from isph_mpi.physics.indicator import shepard_average
     from isph_mpi.physics.kernels import KERNEL_IDS
 

@@ -8,8 +8,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from isph_mpi import cli  # noqa: E402
-from isph_mpi.io.output import read_pvd, read_pvtu_points  # noqa: E402
+from isph_mpi import cmdline  # noqa: E402
+from isph_mpi.io.output import read_snapshots  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
 
@@ -19,11 +19,11 @@ SCRIPT = Path(sys.argv[0]).name
 
 def fail(message):
     """The scripts' answer to a bad folder, file or option: one line on stderr, exit status 2
-    (:func:`isph_mpi.cli.fail`, as the command line answers)."""
-    cli.fail(SCRIPT, message)
+    (:func:`isph_mpi.cmdline.fail`, as the command line answers)."""
+    cmdline.fail(SCRIPT, message)
 
 
-class ArgumentParser(cli.OneLineParser):
+class ArgumentParser(cmdline.OneLineParser):
     """The command line's one-line argparse, its lines starting with the script's name."""
 
     label = SCRIPT
@@ -68,11 +68,7 @@ def load_summary(out_dir):
     return json.loads((Path(out_dir) / "summary.json").read_text())
 
 
-def snapshots(out_dir):
-    """Iterate (time, points (n, 2), point data dict) over a run's particle series."""
-    for t, path in read_pvd(Path(out_dir) / "particles.pvd"):
-        x, data = read_pvtu_points(path)
-        yield t, x, data
+snapshots = read_snapshots  # (time, points (n, 2), point data) over a run's particle series
 
 
 def pyplot():

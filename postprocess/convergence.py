@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from common import ArgumentParser, fail, guarded, pyplot, run_folder
-from isph_mpi.analysis import leading_waves, on_times, read_series, rms
+from isph_mpi.checks.analysis import leading_waves, on_times, read_series, rms
 
 
 def _spacing_option(command):

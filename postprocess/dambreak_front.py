@@ -16,7 +16,7 @@ import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder, snapshots
 
-from isph_mpi.case import CaseError, load_case
+from isph_mpi.model.case import CaseError, load_case
 
 G = 9.81
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder
-from isph_mpi.analysis import read_series
+from isph_mpi.checks.analysis import read_series
 
 REF = DATA / "dam_break_2d_3d_reference"
 

@@ -11,8 +11,8 @@ import json
 import numpy as np
 
 from common import ArgumentParser, guarded, pyplot, run_folder, snapshots
-from isph_mpi.analysis import first_crest_above as leading_crest
-from isph_mpi.analysis import read_series as read_csv
+from isph_mpi.checks.analysis import first_crest_above as leading_crest
+from isph_mpi.checks.analysis import read_series as read_csv
 
 
 def main():

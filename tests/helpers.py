@@ -3,7 +3,7 @@ from pathlib import Path
 
 import numpy as np
 
-from isph_mpi.case import load_case
+from isph_mpi.model.case import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,7 +34,7 @@ def gather_by_gid(comm, sim):
 
 def run_to(sim, t_end, on_step=None):
     """Step ``sim`` to ``t_end`` landing on it exactly."""
-    from isph_mpi.run import plan_dt
+    from isph_mpi.simulation.run import plan_dt
 
     while sim.t < t_end - 1e-12:
         sim.step(plan_dt(sim, t_end))
@@ -47,8 +47,8 @@ def gauge_series(c, comm, t_end, on_step=None):
     """Run case ``c`` on ``comm`` from the start to ``t_end``; returns the gauge samples (rows of
     time and one elevation per gauge, every gauges.interval_s) and the simulation. ``on_step``
     (optional) is called with the simulation after every step."""
-    from isph_mpi.monitors import Monitors
-    from isph_mpi.solver import Simulation
+    from isph_mpi.simulation.monitors import Monitors
+    from isph_mpi.simulation.solver import Simulation
 
     sim = Simulation(c, comm)
     sim.initialise()

@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from helpers import case, gather_by_gid, run_to  # noqa: E402
 
-from isph_mpi.solver import Simulation  # noqa: E402
+from isph_mpi.simulation.solver import Simulation  # noqa: E402
 
 T_END = float(sys.argv[1]) if len(sys.argv) > 1 else 0.1
 

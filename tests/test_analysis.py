@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from isph_mpi.analysis import (best_shift, compare_gauge, first_crest_above, leading_waves, on_times, r_squared,
+from isph_mpi.checks.analysis import (best_shift, compare_gauge, first_crest_above, leading_waves, on_times, r_squared,
                                read_series, rms)
 from isph_mpi.physics.indicator import shepard_average
 from isph_mpi.physics.kernels import CUBIC_SPLINE
@@ -187,7 +187,7 @@ def test_compare_gauge_delayed_model():
 
 
 def test_running_median_drops_a_spike_and_keeps_gaps():
-    from isph_mpi.analysis import running_median
+    from isph_mpi.checks.analysis import running_median
 
     y = np.array([0.0, 1.0, 2.0, 30.0, 4.0, 5.0, np.nan, 7.0])
     r = running_median(y)

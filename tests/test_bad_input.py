@@ -334,9 +334,9 @@ def test_particle_estimate_matches_the_lattice():
     """The estimate the memory check uses, from the geometry alone, is within 1 % (fluid) and
     10 % (boundary: corners) of the particles generated, for every case in runs/ (at twice its
     spacing where that is allowed, to keep this quick)."""
-    from isph_mpi.case import CaseError, load_case
-    from isph_mpi.memory import estimate_particles
-    from isph_mpi.solver import FLUID, generate_particles
+    from isph_mpi.model.case import CaseError, load_case
+    from isph_mpi.model.memory import estimate_particles
+    from isph_mpi.simulation.solver import FLUID, generate_particles
 
     for path in sorted((ROOT / "runs").glob("*.toml")):
         case = load_case(path)

@@ -10,8 +10,8 @@ import pytest
 from mpi4py import MPI
 
 from helpers import case
-from isph_mpi import wave as solitary
-from isph_mpi.solver import FLUID, generate_particles
+from isph_mpi.model import wave as solitary
+from isph_mpi.simulation.solver import FLUID, generate_particles
 
 D, H = 0.15, 0.045
 T = math.sqrt(D / 9.81)
@@ -61,7 +61,7 @@ def test_grimshaw_wave_is_third_order():
     eps^3 (halving eps divides both by 8 or more: measured 8.5 and 11.6), with w from
     continuity; the wave is wider than the first-order sech^2 by 1 - 5/8 eps + 71/128 eps^2.
     The "boussinesq" velocity meets both exactly, by construction, on the narrower wave."""
-    from isph_mpi.case import InitialWave
+    from isph_mpi.model.case import InitialWave
 
     def wave(eps, theory):
         return InitialWave(eps * D, D, 0.0, "positive_x", theory, 0.0, (-10.0, 10.0, -D, 0.0))
@@ -85,7 +85,7 @@ def bp04_run():
     import tempfile
 
     from conftest import ROOT
-    from isph_mpi.run import run_case
+    from isph_mpi.simulation.run import run_case
 
     comm = MPI.COMM_WORLD
     c = case("synolakis_bp04_breaking", spacing_m=DX, end_s=END, checkpoint_enabled=False)

@@ -6,7 +6,7 @@ from mpi4py import MPI
 
 from conftest import DATA
 from helpers import case, gather_by_gid, run_to
-from isph_mpi.solver import FLUID, Simulation
+from isph_mpi.simulation.solver import FLUID, Simulation
 
 A = 0.146
 G = 9.81

@@ -9,8 +9,8 @@ import pytest
 from mpi4py import MPI
 
 from conftest import ROOT
-from isph_mpi.case import load_case
-from isph_mpi.solver import Simulation
+from isph_mpi.model.case import load_case
+from isph_mpi.simulation.solver import Simulation
 
 CASES = sorted((ROOT / "runs").glob("*.toml"))
 

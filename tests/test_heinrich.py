@@ -8,10 +8,10 @@ import pytest
 from mpi4py import MPI
 
 from helpers import case, gauge_series, run_to
-from isph_mpi import geometry
-from isph_mpi.analysis import first_crest_above, running_median
-from isph_mpi.monitors import Monitors
-from isph_mpi.solver import FLUID, Simulation
+from isph_mpi.model import geometry
+from isph_mpi.checks.analysis import first_crest_above, running_median
+from isph_mpi.simulation.monitors import Monitors
+from isph_mpi.simulation.solver import FLUID, Simulation
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,7 @@ def wedge_run():
         o = s.owned
         fl = o.kind == FLUID
         poly = np.asarray(m.spec.polygon_m) + m.state.s * m.t_hat
-        n_in = int(geometry._inside_polygon(o.x[fl], poly).sum())
+        n_in = int(geometry.inside_polygon(o.x[fl], poly).sum())
         n_wall = int(np.sum(geometry.signed_wall_distance(o.x[fl], s.case.walls) < -0.25 * s.dx))
         inside.append(comm.allreduce(n_in + n_wall, op=MPI.SUM))
         if s.t > 1.5:

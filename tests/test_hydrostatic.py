@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from helpers import case, gather_by_gid, run_to
-from isph_mpi.solver import FLUID, Simulation
+from isph_mpi.simulation.solver import FLUID, Simulation
 
 RHO0, G, H = 1000.0, 9.81, 1.0
 
@@ -73,10 +73,10 @@ def test_conservation(tank):
 def test_wall_probes_read_the_hydrostatic_pressure(tank):
     """Probes on the tank's right wall (and one on the floor) read rho0 g (H - y) after 2 s of
     steps: the kernel average carries each particle's pressure to the wall point along the
-    gradient the last corrector applied (isph_mpi.monitors), rho0 g in still water. Within 1 Pa
+    gradient the last corrector applied (isph_mpi.simulation.monitors), rho0 g in still water. Within 1 Pa
     (measured 0.3 Pa: 1e-4 of rho0 g H); a probe above the water reads 0."""
-    from isph_mpi.case import Probe
-    from isph_mpi.monitors import Monitors
+    from isph_mpi.model.case import Probe
+    from isph_mpi.simulation.monitors import Monitors
 
     sim = tank["sim"]
     depths = [0.9, 0.5, 0.1]
@@ -96,8 +96,8 @@ def test_probes_carry_the_pressure_along_its_gradient(tank):
     walls, in a corner and in the water: the first-order carry is exact for a linear field
     however the kernel is truncated, and each rank's owned sums combine to the same value on any
     rank count."""
-    from isph_mpi.case import Probe
-    from isph_mpi.monitors import Monitors
+    from isph_mpi.model.case import Probe
+    from isph_mpi.simulation.monitors import Monitors
 
     sim = tank["sim"]
     saved = sim.last_pressure_field

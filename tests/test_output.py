@@ -7,7 +7,7 @@ from mpi4py import MPI
 
 from helpers import case
 from isph_mpi.io.output import read_pvd, read_pvtu_points
-from isph_mpi.run import run_case
+from isph_mpi.simulation.run import run_case
 
 FIELDS = {"velocity", "pressure", "density", "kind", "gid", "rank", "free_surface"}
 SUMMARY_KEYS = {"n_fluid", "n_boundary", "n_ranks", "steps", "t_end", "wall_seconds", "phase_seconds",

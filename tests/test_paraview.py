@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, needs_pvpython, run_script
-from isph_mpi.case import load_case
+from isph_mpi.model.case import load_case
 from test_output import FIELDS
 
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from conftest import DATA, ROOT, run_isph, run_script
-from isph_mpi.analysis import read_series
-from isph_mpi.case import load_case
+from isph_mpi.checks.analysis import read_series
+from isph_mpi.model.case import load_case
 from test_paraview import check_png
 
 SQRT_GH = math.sqrt(9.81 * 1.0)  # the Heinrich flume is 1 m deep
@@ -124,7 +124,7 @@ def test_bp11_compare(tmp_path):
     case.write_text(text)
     out = _run(tmp_path, case, "--spacing", "0.007", "--end-time", str(t_end))
     ref = tmp_path / "potential_flow"
-    r = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", case, "--out", ref, "--end-time", str(t_end)],
+    r = subprocess.run([sys.executable, "-m", "isph_mpi.checks.potential_flow", case, "--out", ref, "--end-time", str(t_end)],
                        env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     _script("bp11_compare.py", out, "--t-end", str(t_end), "--reference", ref)

@@ -1,4 +1,4 @@
-"""The linear potential-flow reference (isph_mpi.potential_flow) against exact linear theory:
+"""The linear potential-flow reference (isph_mpi.checks.potential_flow) against exact linear theory:
 the standing-wave period, and a slide moving over a flat bed against the modal solution; the
 moving-bottom mode against the modal solution carried to second order in the slide's
 thickness over the depth, at two amplitudes and two grids; the water volume.
@@ -10,8 +10,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from isph_mpi.case import Wall
-from isph_mpi.potential_flow import LinearPotentialFlow, SlideProfile, bottom_height, rk4_step
+from isph_mpi.model.geometry import Wall
+from isph_mpi.checks.potential_flow import LinearPotentialFlow, SlideProfile, bottom_height, rk4_step
 
 pytestmark = pytest.mark.serial
 G = 9.81
@@ -106,8 +106,8 @@ def test_incline_through_the_still_water_line():
     level meets it: the column at x = 0 is dry (it used to get a bottom of -inf, count as wet
     and make the factorisation singular); the model starts at the first wet column and runs."""
     from conftest import ROOT
-    from isph_mpi.case import parse_case
-    from isph_mpi.potential_flow import from_case
+    from isph_mpi.model.case import parse_case
+    from isph_mpi.checks.potential_flow import from_case
 
     text = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
     old = "points_m = [[-0.4, 0.07053], [1.98495, -0.35]"
@@ -299,8 +299,8 @@ def test_from_case_zhou_teng_slide():
     3e-4); its final displacement is where the table ends plus the stop; a slide whose path
     leaves the straight incline is refused."""
     from conftest import ROOT
-    from isph_mpi.case import CaseError, load_case, parse_case
-    from isph_mpi.potential_flow import from_case
+    from isph_mpi.model.case import CaseError, load_case, parse_case
+    from isph_mpi.checks.potential_flow import from_case
 
     path = ROOT / "runs" / "zhou_teng_2010_case_a.toml"
     case = load_case(path)

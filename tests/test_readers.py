@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, needs_pvpython, run_pvpython
-from isph_mpi.case import load_case
+from isph_mpi.model.case import load_case
 from isph_mpi.io.output import field_value, read_field_data, read_piece, read_pvd, read_pvtu_points
 from test_output import FIELDS
 

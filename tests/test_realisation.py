@@ -3,7 +3,7 @@ the same on any rank count, so that a chaotic figure can be sampled more than on
 import numpy as np
 
 from helpers import case, gather_by_gid
-from isph_mpi.solver import REALISATION_SCALE, Simulation, realisation_offset
+from isph_mpi.simulation.solver import REALISATION_SCALE, Simulation, realisation_offset
 
 
 def test_offset_is_a_bounded_pattern_of_each_particle_alone():

@@ -17,7 +17,7 @@ from mpi4py import MPI
 from helpers import case, gather_by_gid
 from isph_mpi.io.checkpoint import MARKER, CheckpointError, find_checkpoint
 from isph_mpi.io.output import read_pvd
-from isph_mpi.run import run_case
+from isph_mpi.simulation.run import run_case
 
 N = 57  # odd: the checkpoint at step 28 falls inside a preconditioner-reuse window
 
@@ -106,7 +106,7 @@ def test_nan_stops_the_run_and_keeps_the_last_good_checkpoint(shared_dir):
     """A NaN put into one velocity (on purpose) stops the run on every rank with cause "nan";
     the newest checkpoint is from before it and holds finite fields."""
     from isph_mpi.io.checkpoint import read_marker, read_rank
-    from isph_mpi.solver import RunFailure
+    from isph_mpi.simulation.solver import RunFailure
 
     comm = MPI.COMM_WORLD
     c = case("hydrostatic", end_s=0.2)

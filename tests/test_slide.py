@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from helpers import ROOT
-from isph_mpi.case import parse_case
-from isph_mpi.slide import SlideMotion
-from isph_mpi.solver import SLIDE, Simulation
+from isph_mpi.model.case import parse_case
+from isph_mpi.simulation.slide import SlideMotion
+from isph_mpi.simulation.solver import SLIDE, Simulation
 
 G = 9.81
 
@@ -260,7 +260,7 @@ def test_lncosh_brakes_to_rest_at_the_stop():
 def test_push_out_of_polygon():
     """A point inside a body goes to margin outside the nearest face, its velocity into that
     face (relative to the body) removed; points outside are untouched."""
-    from isph_mpi.geometry import push_out_of_polygon
+    from isph_mpi.model.geometry import push_out_of_polygon
 
     square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
     x = np.array([[0.9, 0.5], [0.5, 0.05], [1.5, 0.5]])
@@ -278,13 +278,13 @@ def test_lattice_fill_follows_the_incline():
     every particle inside the slide, rows parallel to the incline at dx, the lowest row dx/2
     above it, the particles dx apart along each row."""
     from conftest import ROOT
-    from isph_mpi import geometry
-    from isph_mpi.case import load_case
+    from isph_mpi.model import geometry
+    from isph_mpi.model.case import load_case
 
     c = load_case(ROOT / "runs" / "zhou_teng_2010_case_a.toml")
     sl, dx = c.slides[0], c.spacing_m
     pts, _ = geometry.slide_particles(sl, dx, 3)
-    assert len(pts) > 100 and geometry._inside_polygon(pts, sl.polygon_m).all()
+    assert len(pts) > 100 and geometry.inside_polygon(pts, sl.polygon_m).all()
     t = np.asarray(sl.direction) / np.linalg.norm(sl.direction)
     assert math.degrees(math.atan2(-t[1], t[0])) == pytest.approx(10.0, abs=1e-3)
     n = np.array([-t[1], t[0]])
@@ -321,8 +321,8 @@ def test_shapes_give_the_particles_of_their_polygons(name, vertices):
     direction, and the same particles, fluid, walls and slide."""
     import re
 
-    from isph_mpi.case import load_case
-    from isph_mpi.solver import generate_particles
+    from isph_mpi.model.case import load_case
+    from isph_mpi.simulation.solver import generate_particles
 
     path = ROOT / "runs" / f"{name}.toml"
     text = path.read_text()
@@ -344,8 +344,8 @@ def test_shapes_give_the_particles_of_their_polygons(name, vertices):
 def test_push_out_of_walls():
     """A point behind a wall line goes to margin in front of it, its velocity into the wall
     removed; points in front are untouched."""
-    from isph_mpi.case import Wall
-    from isph_mpi.geometry import push_out_of_walls
+    from isph_mpi.model.geometry import Wall
+    from isph_mpi.model.geometry import push_out_of_walls
 
     floor = [Wall("floor", ((0.0, 0.0), (2.0, 0.0)), "left")]  # fluid above (left of +x)
     x = np.array([[1.0, -0.01], [1.0, 0.02], [1.5, -0.002]])

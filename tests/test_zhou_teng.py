@@ -12,7 +12,7 @@ this test held as a strict xfail. The full 2 s comparison is postprocess/bp11_co
 run of runs/zhou_teng_2010_case_a.toml (dx = 4 mm, README).
 
 The same inputs (geometry, measured motion) solved independently by linear potential flow
-(isph_mpi.potential_flow, checked against exact linear theory in test_potential_flow.py) give
+(isph_mpi.checks.potential_flow, checked against exact linear theory in test_potential_flow.py) give
 a trough too deep and late (-5.06 mm at 0.41 s): g1 is held to that reference over the whole
 0.5 s too, the deepest point within 0.03 s (0.028 s measured) and the RMS within 20 % of its
 largest |eta| (15.5 % measured). The bound was 15 % (14 % measured) while the model shared the
@@ -25,8 +25,8 @@ from mpi4py import MPI
 
 from conftest import DATA
 from helpers import case, gauge_series
-from isph_mpi.analysis import on_times, rms
-from isph_mpi.potential_flow import from_case
+from isph_mpi.checks.analysis import on_times, rms
+from isph_mpi.checks.potential_flow import from_case
 
 W = DATA / "nthmp_bp11_zhou_teng_2010_2d_rigid_submarine_slide" / "Case_A" / "W080518_05B.dat"
 T_END = 0.5

@@ -247,3 +247,11 @@ def read_pvd(pvd_path):
         pvtu = re.sub(r"_r\d+\.vtu$", ".pvtu", d.attrib["file"])
         steps.setdefault(float(d.attrib["timestep"]), pvd_path.parent / pvtu)
     return list(steps.items())
+
+
+def read_snapshots(out_dir):
+    """Iterate ``(time, points (n, 2), point data dict)`` over the particle series of the run in
+    ``out_dir`` (its ``particles.pvd``), oldest first."""
+    for t, path in read_pvd(Path(out_dir) / "particles.pvd"):
+        x, data = read_pvtu_points(path)
+        yield t, x, data

@@ -17,7 +17,7 @@ KIND_STYLE = {0: ("fluid", "#4a90d9"), 1: ("walls", "#8c8c8c"), 2: ("slides", "#
 
 def plot_case(case, x, kind, path, dpi=150):
     """Write ``path`` (PNG): the particles ``x`` (n, 2) of kinds ``kind`` (n,) generated for
-    ``case`` (:func:`isph_mpi.solver.generate_particles`) and the case's geometry."""
+    ``case`` (:func:`isph_mpi.simulation.solver.generate_particles`) and the case's geometry."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -142,7 +142,7 @@ def column_top(c, ys, step):
     """The top of the water column standing on the bed, from the indicator ``c`` sampled up a
     vertical line at the heights ``ys``, ``step`` apart: the first drop through 1/2 above the
     lowest wet point (spray and drops above it do not count), the crossing interpolated
-    linearly; NaN where no point is wet. The gauges' reading (:mod:`isph_mpi.monitors`)."""
+    linearly; NaN where no point is wet. The gauges' reading (:mod:`isph_mpi.simulation.monitors`)."""
     wet = np.flatnonzero(c >= 0.5)
     if len(wet) == 0:
         return np.nan

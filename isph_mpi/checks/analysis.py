@@ -10,7 +10,7 @@ import numpy as np
 
 
 def read_series(path):
-    """A CSV series written by :class:`isph_mpi.monitors.Monitors`: (column names, array)."""
+    """A CSV series written by :class:`isph_mpi.simulation.monitors.Monitors`: (column names, array)."""
     lines = [ln for ln in Path(path).read_text().splitlines() if ln and not ln.startswith("#")]
     names = lines[0].split(",")
     data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]], ndmin=2)

@@ -12,6 +12,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from .geometry import Wall
+
 
 class CaseError(ValueError):
     """A case file that cannot be run. ``str(err)`` is one line: key, problem, fix."""
@@ -19,13 +21,6 @@ class CaseError(ValueError):
 
 # --------------------------------------------------------------------------------------------
 # typed objects
-@dataclass(frozen=True)
-class Wall:
-    name: str
-    points_m: tuple  # ((x, y), ...)
-    fluid_side: str = "left"
-
-
 @dataclass(frozen=True)
 class Water:
     name: str
@@ -57,7 +52,7 @@ class Slide:
 
 @dataclass(frozen=True)
 class InitialWave:
-    """A solitary wave on the still water at the start (:mod:`isph_mpi.wave`)."""
+    """A solitary wave on the still water at the start (:mod:`isph_mpi.model.wave`)."""
     height_m: float
     depth_m: float
     crest_x_m: float
@@ -480,8 +475,8 @@ def _table_file(key, name, case_path):
 
 def _slide_shape(where, d, given):
     """The slide's polygon and direction of motion from its keys: ``polygon_m`` and ``direction``
-    as given, or a shape by its parameters (:data:`SHAPES`; :func:`isph_mpi.geometry.truncated_cosine_polygon`,
-    :func:`isph_mpi.geometry.wedge_polygon`), whose ``incline_deg`` also gives the direction
+    as given, or a shape by its parameters (:data:`SHAPES`; :func:`isph_mpi.model.geometry.truncated_cosine_polygon`,
+    :func:`isph_mpi.model.geometry.wedge_polygon`), whose ``incline_deg`` also gives the direction
     unless ``direction`` says the same."""
     from . import geometry
 
@@ -725,7 +720,7 @@ def _initial_wave(table, water) -> InitialWave:
     """``[initial_wave]``: its keys, and a crest that stands on a water box as deep as ``depth_m``.
 
     The still level is the top of the water box under the crest; the wave is
-    ``eta = H sech^2(gamma (x - X1)/d)`` above it (:mod:`isph_mpi.wave`)."""
+    ``eta = H sech^2(gamma (x - X1)/d)`` above it (:mod:`isph_mpi.model.wave`)."""
     d = _section(table, OPTIONAL_SCHEMA["initial_wave"], "initial_wave")
     if d["height_m"] > 0.78 * d["depth_m"]:
         raise CaseError(f"initial_wave.height_m: {d['height_m']:g} m is more than 0.78 depth_m (a solitary wave "
@@ -810,7 +805,7 @@ def _check_probes(case: Case) -> None:
     every slide at its start position."""
     import numpy as np
 
-    from .geometry import _inside_polygon, signed_wall_distance
+    from .geometry import inside_polygon, signed_wall_distance
 
     x0, x1, y0, y1 = case.domain_box_m
     tol = 1e-6 * case.spacing_m
@@ -823,6 +818,6 @@ def _check_probes(case: Case) -> None:
             raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies {-d:.3g} m inside a wall; "
                             "put the probe on the wall line or on its water side")
         for sl in case.slides:
-            if _inside_polygon(np.array([pr.point_m]), sl.polygon_m)[0]:
+            if inside_polygon(np.array([pr.point_m]), sl.polygon_m)[0]:
                 raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies inside slide {sl.name}; "
                                 "move the probe")

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
-from . import __version__
-from .host import git_hash
-from .io.checkpoint import write_checkpoint
-from .io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
+from .. import __version__
+from ..host import git_hash
+from ..io.checkpoint import write_checkpoint
+from ..io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
 from .monitors import Monitors
 from .solver import RunFailure, Simulation
 

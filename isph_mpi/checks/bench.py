@@ -24,19 +24,19 @@ import sys
 import time
 from pathlib import Path
 
-from .host import machine
+from ..cmdline import split_petsc_options
+from ..host import machine
 
 
 def _rss():
-    from .run import current_rss_bytes
+    from ..simulation.run import current_rss_bytes
 
     return current_rss_bytes()
 
 
 def main(argv=None):
-    from .cli import _split_petsc
 
-    ours, petsc_args = _split_petsc(list(sys.argv[1:] if argv is None else argv))
+    ours, petsc_args = split_petsc_options(list(sys.argv[1:] if argv is None else argv))
     p = argparse.ArgumentParser(prog="python -m isph_mpi bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000], help="target particle counts")
     p.add_argument("--steps", type=int, default=40, help="timed steps per size")
@@ -56,9 +56,9 @@ def main(argv=None):
     import numpy as np
     from mpi4py import MPI
 
-    from .case import load_case
-    from .run import peak_rss_bytes
-    from .solver import Simulation
+    from ..model.case import load_case
+    from ..simulation.run import peak_rss_bytes
+    from ..simulation.solver import Simulation
 
     comm = MPI.COMM_WORLD
     rank, size = comm.Get_rank(), comm.Get_size()
@@ -135,7 +135,7 @@ def main(argv=None):
 def _warm_up(case, comm):
     """Two steps of a coarser copy of ``case``: the JIT compilation is then out of the baseline
     memory and out of the timings."""
-    from .solver import Simulation
+    from ..simulation.solver import Simulation
 
     sim = Simulation(case.with_overrides(spacing_m=case.spacing_m * 2), comm)
     sim.initialise()
@@ -148,8 +148,8 @@ def time_to_solution(base_case, args, comm):
     import numpy as np
     from mpi4py import MPI
 
-    from .run import peak_rss_bytes, plan_dt
-    from .solver import Simulation
+    from ..simulation.run import peak_rss_bytes, plan_dt
+    from ..simulation.solver import Simulation
 
     rank, size = comm.Get_rank(), comm.Get_size()
     case = base_case.with_overrides(spacing_m=args.spacing, end_s=args.end_time)

@@ -51,9 +51,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from .physics.kernels import pair_offset, w
-from .physics.neighbours import query_neighbour_lists
-from .physics.ppe import extension_dp, own_tangent_gradient
+from ..physics.kernels import pair_offset, w
+from ..physics.neighbours import query_neighbour_lists
+from ..physics.ppe import extension_dp, own_tangent_gradient
 
 
 @dataclass

@@ -41,7 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .host import git_hash, machine
+from ..cmdline import OneLineParser
+from ..io.output import read_snapshots
+from ..host import git_hash, machine
 
 ROOT = Path(__file__).resolve().parent.parent
 POST = ROOT / "postprocess"
@@ -212,12 +214,6 @@ def health_rows(summary, end_s):
     return rows
 
 
-def _snapshots(folder):
-    if str(POST) not in sys.path:
-        sys.path.insert(0, str(POST))
-    from common import snapshots
-
-    return snapshots(folder)
 
 
 # --- the cases --------------------------------------------------------------------------------
@@ -225,7 +221,7 @@ def still_tank(v: Validation):
     it = Item("still_tank", "Still tank: 1 m of water at rest for 2 s (runs/hydrostatic.toml)")
     dx = 0.02
     folder, s = v.run(RUNS / "hydrostatic.toml", "hydrostatic", dx, 2.0)
-    t, x, d = list(_snapshots(folder))[-1]
+    t, x, d = list(read_snapshots(folder))[-1]
     fl = d["kind"] == 0
     err = d["pressure"][fl] - 1000.0 * G * (1.0 - x[fl, 1])
     rms = float(np.sqrt(np.mean(err ** 2)))
@@ -248,7 +244,7 @@ def front_1x2m(v: Validation):
     folder, s = v.run(RUNS / "dambreak_1x2m.toml", "dambreak_1x2m", dx, end)
     front, n_fast, t_fast, u_max = None, 0, None, 0.0
     ritter = 2.0 * math.sqrt(G * 2.0)
-    for t, x, d in _snapshots(folder):
+    for t, x, d in read_snapshots(folder):
         fl = d["kind"] == 0
         if abs(t - 0.25) < 1e-6:
             front = float(x[fl, 0].max() + 0.5 * dx)
@@ -473,7 +469,7 @@ def _machine():
 
 
 def write_report(items, failures, report, mode, ranks, wall, git=None):
-    from . import __version__
+    from .. import __version__
 
     fig_dir = report.parent / report.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -514,7 +510,6 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
 
 
 def main(argv):
-    from .cli import OneLineParser
 
     p = OneLineParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
     p.label = "isph_mpi validate"

@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
-from .physics.indicator import carried_pressure, carried_pressure_sums, column_top, fluid_indicator
+from ..physics.indicator import carried_pressure, carried_pressure_sums, column_top, fluid_indicator
 
 
 class Monitors:

@@ -21,8 +21,19 @@ side of every wall and at least ``dx/2`` (less a small tolerance) from every wal
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A wall line: ``points_m`` ((x, y), ...) in metres, the water on its ``fluid_side``
+    (left or right of the line walked from its first point to its last)."""
+
+    name: str
+    points_m: tuple  # ((x, y), ...)
+    fluid_side: str = "left"
 
 
 def _segment_distance(points, a, b):
@@ -129,7 +140,7 @@ def remove_close(points, others, min_dist):
     """Drop ``points`` that lie within ``min_dist`` of any of ``others`` (used where walls meet)."""
     if len(points) == 0 or len(others) == 0:
         return points
-    from .physics.neighbours import query_neighbour_lists
+    from ..physics.neighbours import query_neighbour_lists
 
     ptr, _ = query_neighbour_lists(np.ascontiguousarray(points), np.ascontiguousarray(others), len(others),
                                    min_dist)
@@ -202,7 +213,7 @@ def wall_normals(points, walls):
     return d / np.maximum(dist, 1e-300)[:, None], dist
 
 
-def _inside_polygon(points, poly):
+def inside_polygon(points, poly):
     """Even-odd rule: True for points strictly inside the closed polygon."""
     poly = np.asarray(poly, dtype=float)
     x, y = points[:, 0], points[:, 1]
@@ -223,10 +234,8 @@ def push_out_of_polygon(x, v, poly, v_body, margin):
     A guard, not the physics: the PPE's Neumann condition keeps water out of a body, but a
     particle squeezed into an acute corner that slides along a wall (the Heinrich wedge's lower
     tip) can be overtaken by the body within one step."""
-    from .case import Wall
-
     poly = [tuple(map(float, pt)) for pt in poly]
-    inside = _inside_polygon(x, poly)
+    inside = inside_polygon(x, poly)
     if not inside.any():
         return x, v, inside
     return _push_back(x, v, inside, [Wall("outline", tuple(poly + poly[:1]))], v_body, margin)
@@ -295,8 +304,6 @@ def wedge_polygon(corner, incline_deg, length):
 
 def slide_outline(slide):
     """The slide's closed outline as a wall polyline with the fluid outside."""
-    from .case import Wall
-
     poly = list(slide.polygon_m)
     area = 0.5 * sum(a[0] * b[1] - b[0] * a[1] for a, b in zip(poly, poly[1:] + poly[:1]))
     side = "right" if area > 0 else "left"  # counter-clockwise: the inside is on the left
@@ -334,11 +341,11 @@ def slide_particles(slide, dx, n_layers):
         j = np.arange(int(np.ceil((eta.max() - eta.min()) / dx)))
         I, J = np.meshgrid(xi.min() + (i + 0.5) * dx, eta.min() + (j + 0.5) * dx, indexing="ij")
         pts = poly[0] + I.reshape(-1, 1) * t + J.reshape(-1, 1) * n
-        pts = pts[_inside_polygon(pts, poly)]
+        pts = pts[inside_polygon(pts, poly)]
         pts = pts[wall_normals(pts, [outline])[1] <= n_layers * dx]
         return pts, outline
     p = wall_particles(outline, dx, n_layers)
-    p = p[_inside_polygon(p, slide.polygon_m)]
+    p = p[inside_polygon(p, slide.polygon_m)]
     return _drop_close(p, 0.5 * dx), outline  # the closing segment repeats the first
 
 

@@ -27,17 +27,17 @@ from types import SimpleNamespace
 import numpy as np
 from mpi4py import MPI
 
-from . import geometry
-from .parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
-from .physics.collision import collision_velocity_change
-from .physics.density import density_geometry, density_split, near_free_surface
-from .physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
-from .physics.neighbours import build_pairs
-from .physics.no_penetration import remove_wall_approach
-from .physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
-from .physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
-from .physics.shifting import shifting_displacement
-from .physics.viscosity import eddy_viscosity, viscous_acceleration
+from ..model import geometry
+from ..parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
+from ..physics.collision import collision_velocity_change
+from ..physics.density import density_geometry, density_split, near_free_surface
+from ..physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
+from ..physics.neighbours import build_pairs
+from ..physics.no_penetration import remove_wall_approach
+from ..physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
+from ..physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
+from ..physics.shifting import shifting_displacement
+from ..physics.viscosity import eddy_viscosity, viscous_acceleration
 from .slide import body_pressure_force
 
 FLUID, WALL, SLIDE = 0, 1, 2
@@ -149,7 +149,7 @@ def generate_particles(case, window=(-np.inf, np.inf)):
     def in_slide(p):
         out = np.zeros(len(p), dtype=bool)
         for sl, outline in zip(case.slides, outlines):
-            out |= geometry._inside_polygon(p, sl.polygon_m)
+            out |= geometry.inside_polygon(p, sl.polygon_m)
             out |= geometry.wall_normals(p, [outline])[1] < 0.5 * dx - 1e-6 * dx  # near the outline
         return out
 
@@ -157,7 +157,7 @@ def generate_particles(case, window=(-np.inf, np.inf)):
                                      window=window)
     wave = case.initial_wave
     if wave is not None:  # the crest above the still level, on the lattice of the water box under it
-        from .wave import crest_particles
+        from ..model.wave import crest_particles
 
         fluid = np.concatenate([fluid, crest_particles(wave, case.walls, dx, window)])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
@@ -201,7 +201,7 @@ class Simulation:
     """State and time stepping of one run on one communicator."""
 
     def __init__(self, case, comm=MPI.COMM_WORLD, solver=None):
-        from .parallel.ppe_solver import PPESolver
+        from ..parallel.ppe_solver import PPESolver
 
         self.case = case
         self.comm = comm
@@ -278,7 +278,7 @@ class Simulation:
             v0 = np.zeros_like(x)
             wave = self.case.initial_wave
             if wave is not None:  # the solitary wave's velocity, hydrostatic under its surface
-                from .wave import elevation, velocity
+                from ..model.wave import elevation, velocity
 
                 fl = kind == FLUID
                 top = wave.still_level_m + elevation(wave, x[fl, 0])
@@ -344,7 +344,7 @@ class Simulation:
     def restore(self, folder):
         """Continue from checkpoint ``folder`` (instead of :meth:`initialise`), on the same or a
         different number of ranks."""
-        from .io.checkpoint import read_marker, read_rank
+        from ..io.checkpoint import read_marker, read_rank
         from .slide import SlideState
 
         with self.timers("startup"):
@@ -742,7 +742,7 @@ class Simulation:
                 near = s.fluid & np.all((s.x_new >= lo) & (s.x_new <= hi), axis=1)
                 if not near.any():
                     continue
-                self.wall_crossings += int(np.sum(geometry._inside_polygon(s.x_new[near], poly)))
+                self.wall_crossings += int(np.sum(geometry.inside_polygon(s.x_new[near], poly)))
                 if c.push_out:
                     # no water inside a slide (see geometry.push_out_of_polygon)
                     xn, vn, moved = geometry.push_out_of_polygon(s.x_new[near], s.v_new[near], poly,
@@ -845,7 +845,7 @@ class Simulation:
         1/2, and the own square of each drop outside that region), and the number of those
         drops (fluid particles whose own indicator is below 1/2). Each rank rasters its own
         slab, with a halo wide enough for the drops' squares and their own indicator."""
-        from .physics.indicator import wet_points
+        from ..physics.indicator import wet_points
 
         x_all, m_all, k_all = self.with_halo(width=2.0 * self.h + self.dx)
         fl = k_all == FLUID

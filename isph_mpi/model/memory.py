@@ -68,7 +68,7 @@ def _fluid_fraction(case, box):
     # the fluid side (a lattice point kept at >= dx/2 from a wall stands for the cell around it)
     keep = geometry.signed_wall_distance(p, case.walls) >= 0.0
     for sl in case.slides:
-        keep &= ~geometry._inside_polygon(p, sl.polygon_m)
+        keep &= ~geometry.inside_polygon(p, sl.polygon_m)
     return float(keep.mean())
 
 
@@ -106,7 +106,7 @@ def estimate_particles(case):
         n_box = math.floor((x1 - x0) / dx + 1e-9) * math.floor((y1 - y0) / dx + 1e-9)
         n_fluid += n_box * _fluid_fraction(case, w.box_m) - _inclined_strip(case, w.box_m) / dx
     wave = case.initial_wave
-    if wave is not None:  # the crest above the still level (isph_mpi.wave)
+    if wave is not None:  # the crest above the still level (isph_mpi.model.wave)
         from .wave import estimate_crest_particles
 
         n_fluid += estimate_crest_particles(wave, dx)
