@@ -1,2 +1,2 @@
 """isph_mpi: parallel incompressible SPH for landslide tsunamis."""
-__version__ = "0.1.0"
+__version__ = "0.2.0"
