@@ -90,6 +90,11 @@ def main(argv=None):
         from .checks.validate import main as validate_main
 
         return validate_main(argv[1:])
+    if argv and argv[0] == "plot":
+        # reads a run's files only: it must not initialise MPI or PETSc
+        from .io.run_plots import main as plot_main
+
+        return plot_main(argv[1:])
     from mpi4py import MPI
 
     comm = MPI.COMM_WORLD
