@@ -12,6 +12,7 @@
   is the outward free-surface normal.
 
 Volumes use the reference density, ``V_j = m_j / rho0``, so that one pass gives all of it.
+The method: docs/method.md §4; measurements behind the scan cone: docs/notes/free_surface.md.
 """
 import numba as nb
 import numpy as np
@@ -125,8 +126,8 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
         div_u[i] = du_s / rho0
         grad_c[i, 0] = cx
         grad_c[i, 1] = cy
-        # (clipping M's eigenvalues instead, so that sparse neighbourhoods keep a partial
-        # correction, amplified the normal gradient in the thin dam-break tongue and blew it up)
+        # the identity where M is near singular (a partial correction from clipped eigenvalues
+        # blew up the thin dam-break tongue; docs/notes/free_surface.md)
         det = m00 * m11 - m01 * m10
         if abs(det) > 0.25:
             L[i, 0, 0] = m11 / det
@@ -156,10 +157,9 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
             # e.g. at the water line on a wall, where wall particles above the water raise div r.
             # Next to a wall or slide the cone decides below the threshold too (``wall_gap``):
             # a gap narrower than the kernel between the water and a wall (behind a moving slide,
-            # whose lattice the water must refill) is not a free surface. Flagged, such particles
-            # took the Dirichlet (atmospheric) pressure 10 cm under water and flickered on and
-            # off from step to step: pressure pulses of 1-3 kPa through the water column and a
-            # Zhou & Teng g1 trough 42 % too deep (22 % with the cone; measured in the README).
+            # whose lattice the water must refill) is not a free surface; flagged, it took the
+            # atmospheric pressure 10 cm under water (Zhou & Teng g1 trough 42 % too deep, 22 %
+            # with the cone; docs/notes/free_surface.md).
             empty = True
             for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
                 j = nbr_idx[k]

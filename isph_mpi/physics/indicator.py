@@ -9,28 +9,9 @@ The fluid area is the region where ``c >= 1/2`` together with the own square (si
 ``sqrt(V_j)``) of every fluid particle that lies outside that region, ``c(x_j) < 1/2``: a drop
 of a few particles or a torn-off piece of a sheet one particle thick (a lone particle peaks at
 ``c = V W(0) = 0.27`` for the cubic spline at h = 1.3 dx, two side by side at 0.39). With the
-indicator alone such water had no volume, and a splash read as a loss that hid the growth of
-the rest. ``validate --quick`` (2 ranks), volume change at the end with the indicator alone ->
-with the drops (their number):
-
-* 1 m x 2 m dam break, 2 cm, 1 s: -0.85 % -> +0.55 % (74 drops, 1.5 % of the particles; the
-  median density error of the interior particles is -0.03 %);
-* Koshizuka & Oka, a/20: +0.34 -> +1.11 % (7); Buchner, H/30: -0.47 -> +1.42 % (36);
-  Lobovsky, H/30: -0.01 -> +1.78 % (35);
-* Heinrich, 2 cm, 3 s: +0.14 -> +0.16 % (3); Zhou & Teng, 7 mm: +0.25 -> +0.25 % (1); BP04,
-  d/10: -0.42 -> +0.48 % (28); the still tank 0.00 % (0).
-
-So after a wall impact the water at these spacings covers 1-2 % more area than at the start:
-the splash's surface opens up (the free-surface particles grow from 5 to 18-21 % of the fluid
-on Buchner), and the blend source relaxes only compression next to the surface
-(:mod:`isph_mpi.physics.ppe`). Without the negative-pressure clamp it is +0.53 / +1.44 /
-+1.56 % (Koshizuka & Oka / Buchner / Lobovsky), without shifting at the surface +1.07 % on
-Koshizuka & Oka. The measure itself moves by about 0.3 % between snapshots on Buchner at H/30
-(a rough surface 300 spacings long around 1,800 particles; 0.1 dx on the position of the
-``c = 1/2`` contour is 1.7 % of the area). Measured and not kept: every particle's square added
-(not only the drops'), which adds the rough surface's bumps: +1.0 / +1.9 / +2.5 / +3.0 % on
-the four dam breaks above. Volume figures quoted in other docstrings from before this
-definition were measured with the indicator alone.
+indicator alone such water had no volume, and a splash read as a loss that hid the growth of the
+rest (1 m x 2 m dam break at 2 cm, 1 s: -0.85 % with the indicator alone, +0.55 % with its 74
+drops). Measurements: docs/notes/fluid_area.md.
 """
 import numba as nb
 import numpy as np

@@ -1,4 +1,4 @@
-"""Cell-list neighbour search (Numba).
+"""Cell-list neighbour search (Numba; docs/method.md §1).
 
 The particles of one rank are ``x[0:n_all]`` (owned first, then halo). Neighbour lists are
 built for the first ``n_query`` of them (the owned ones) against all ``n_all``, in CSR form:
@@ -7,14 +7,8 @@ the neighbours of particle ``i`` are ``nbr_idx[nbr_ptr[i]:nbr_ptr[i+1]]``; the l
 ``radius / CELLS_PER_RADIUS``, so that every neighbour lies in the block of
 ``(2 CELLS_PER_RADIUS + 1)^2`` cells around a particle; the cells of one column are contiguous
 in the sorted order, so a block is one range per column. Three cells per radius test 0.60 of
-the candidates that one cell per radius does (a block of (7/3)^2 radius^2 against 9 radius^2);
-the search of a 12k-particle lattice took 2.0 ms against 2.6 (1 cell), 2.5 (2) and
-2.3 (4).
-
-Tried and withdrawn: sorting the owned particles cell by cell at every migration, so that a
-pair loop reads its neighbours from nearby memory. On the 1 m x 2 m dam break to 0.5 s (2 ranks)
-it changed nothing (48.4 s against 48.5 s; neighbours 10.7 s against 10.3 s): the lattice order
-of the start-up stays local enough.
+the candidates that one cell per radius does: the search of a 12k-particle lattice took 2.0 ms
+against 2.6 ms. Timings: docs/notes/neighbours.md.
 """
 import numba as nb
 import numpy as np
@@ -75,36 +69,20 @@ def build_neighbour_lists(x, n_query, n_all, radius, size_hint=0):
 @nb.njit(cache=True)
 def build_pairs(x, n_query, n_all, h, kernel, size_hint, kind):
     """The step's neighbour lists within ``2h`` (as :func:`build_neighbour_lists`) and the
-    kernel value ``pw = W_ij`` and ``pf = F_ij = (dW/dr)/r_ij`` of every pair
-    (``grad_i W_ij = F_ij x_ij``; ``F = 0`` for ``j = i``). Returns ``ptr, idx, pw, pf``.
+    kernel value ``pw = W_ij`` (1/m^2) and ``pf = F_ij = (dW/dr)/r_ij`` (1/m^4) of every pair
+    (``grad_i W_ij = F_ij x_ij``; ``F = 0`` for ``j = i``). Returns ``ptr, idx, pw, pf``
+    (``ptr`` (n_query + 1,) int64, ``idx``, ``pw``, ``pf`` (n_pairs,)).
 
     The row of a fluid particle (``kind == 0``) holds every particle within 2h, itself
     included. The row of a wall or slide particle holds its fluid neighbours only: the one pass
     that reads such rows is the boundary particles' output pressure, a Shepard average over the
-    fluid (:func:`isph_mpi.physics.ppe.boundary_pressure`); every other pass skips them. On the
-    bench (2 ranks, 2 cores; 37 % of the particles are walls), against full rows for every
-    particle, alternated on one day: 3.37 / 3.47 -> 2.63 / 3.09 us per particle-step at 20k,
-    3.81 / 3.88 -> 3.25 / 3.70 at 100k (corrector 0.31 -> 0.13 s per 40 steps at 20k), with
-    bit-identical results.
+    fluid (:func:`isph_mpi.physics.ppe.boundary_pressure`); every other pass skips them. With 37 %
+    of the particles walls this took the bench from 3.37 to 2.63 us per particle-step at 20k.
 
     Every pair loop of the step (density, PPE, gradients, shifting, viscosity) reads ``pw`` and
-    ``pf`` instead of evaluating the kernel: no square root and no kernel in those loops. On a
-    12k-particle lattice a velocity-divergence pass takes 0.95 ms so against 2.3 ms, and this
-    pass 1.9 ms. (Evaluating the kernels inside the search, as each pair is found, took 4 ms
-    more than the two passes.) Memory: 20 bytes per pair, about 300 bytes per particle at
-    h = 1.3 dx.
-
-    Tried and withdrawn: one storage for the lists, kept by the caller from step to step and
-    shared by the lists at r^n and r* (written into, returned as views, grown when a list did
-    not fit), so that the step's largest arrays are not allocated and freed twice a step. The
-    heap recycles those blocks anyway: the bench's memory stayed within its scatter (20k, 2
-    ranks: 1,912-2,061 against 1,887-1,983 bytes per particle, alternated), and the neighbour
-    phase ran 10 % slower at 100k (2.66 / 2.71 against 2.40 / 2.47 s per 40 steps). Also
-    withdrawn: the search storing each accepted pair's r^2 (in the array that then becomes
-    ``pw``), so that this pass streams it instead of reading the positions again. The same
-    results bit for bit, but on a jittered 12k lattice, 200 calls alternated, 3.70 against
-    3.44 ms at best (medians 5.00 / 4.82 against 4.64 / 4.57): the positions of a row's
-    neighbours are still in cache when this pass reads them.
+    ``pf`` instead of evaluating the kernel: no square root and no kernel in those loops (a
+    velocity-divergence pass on a 12k lattice: 0.95 ms against 2.3 ms). Memory: 20 bytes per
+    pair, about 300 bytes per particle at h = 1.3 dx. Timings: docs/notes/neighbours.md.
     """
     ptr, idx = _query(x[:n_query], x, n_all, 2.0 * h, size_hint, CELLS_PER_RADIUS, kind)
     pw = np.empty(len(idx))
@@ -193,8 +171,8 @@ def _query(points, x, n_all, radius, size_hint, cells_per_radius, kind):
         y0, y1 = max(cy - reach, 0), min(cy + reach + 1, ny)
         if x1 <= x0 or y1 <= y0:
             # a point whose block misses the grid (far outside the particles' bounding box):
-            # no neighbours. (Before this test, a point above the grid's top row in its last
-            # column read start[] beyond its end in _fill.)
+            # no neighbours (without this test, a point above the grid's top row in its last
+            # column would read start[] beyond its end in _fill)
             ptr[q + 1] = k
             continue
         st, od = (start_f, order_f) if len(kind) > 0 and kind[q] != 0 else (start, order)

@@ -8,29 +8,12 @@ in a kernel-weighted mean, so a particle that arrives fast (a dam-break surge hi
 wall) can end a step behind the wall line; this condition acts on that particle alone.
 Every particle-step it changes is counted (``summary.json``: ``no_penetration_particle_steps``).
 
-Off by default: measured against the defaults, no safety valve, 2 ranks (wall crossings,
-fluid volume change at the end, fluid particle-steps faster than 2 sqrt(gH)):
-
-* Koshizuka & Oka, a/20, to 1.5 s: 0 crossings (default: 305, and a particle through the far
-  wall stopped the run at 0.95 s); it reaches 1.5 s; volume -7.2 % (-8.8 % at 0.95 s).
-* 1 m x 2 m column, 2 cm, to 1 s: 0 crossings (70); fastest particle 13.2 m/s (15.2), 93
-  particles above 8.9 m/s at 0.80 s (94); volume -1.9 % (-1.2 %).
-* Buchner, H/30: 0 crossings (239); first-impact plateau unchanged (0.22 against 0.20); volume
-  -10.2 % (-5.9 %) and five times the fast particle-steps after the plunging wave (14,269
-  against 2,310).
-* Lobovsky, H/30: 0 crossings (673), but the jet up the wall leaves the domain at 1.38 s
-  (t sqrt(g/H) = 7.9), volume -24 % (-10.4 %).
-* Heinrich, 2 cm, 3 s: 345 crossings (1,721), crests within 0.2 mm, volume +0.14 % (-0.07 %),
-  largest run-up 9.3 cm (12.0); the still tank: 5,983 particle-steps changed (1.2 %), where it
-  should change none.
-* Tried and withdrawn: the velocity alone (not the displacement): Lobovsky volume -6.3 % but
-  1,001 crossings, Buchner -10.6 % and 1,476; the displacement only within dx/2 (the wall line):
-  Lobovsky 292 crossings, volume -8.3 %.
-
-Stopping the first layer dead makes the next layer arrive at full speed against it: the
-deceleration of an impact is concentrated in one particle layer instead of being spread by the
-pressure over the impact zone, and the late, plunging flow gets more violent. It is kept as an
-option for the cases where crossings matter more (a jet that would leave through a wall).
+Off by default. Stopping the first layer dead makes the next layer arrive at full speed against
+it: the deceleration of an impact is concentrated in one particle layer instead of being spread by
+the pressure over the impact zone, and the late, plunging flow gets more violent (Lobovsky at H/30:
+no crossings, but the jet up the wall leaves the domain at 1.38 s, volume -24 % against -10.4 %).
+It is an option for the cases where crossings matter more (a jet that would leave through a
+wall). Measurements: docs/notes/boundary.md.
 """
 import numba as nb
 

@@ -1,153 +1,52 @@
-"""Pressure Poisson equation: sources and assembly of the owned matrix rows.
+"""Pressure Poisson equation: sources and assembly of the owned matrix rows (docs/method.md §5).
 
-The PPE of the projection step (Cummins & Rudman 1999; Shao & Lo 2003) is
-
-    div( grad p / rho ) = S_i
-
-discretised with the Laplacian of Cummins & Rudman (1999, eq. 42) / Shao & Lo (2003, eq. 19):
+The PPE of the projection step (Cummins & Rudman 1999; Shao & Lo 2003), ``div(grad p / rho) = S_i``,
+is discretised with the Laplacian of Cummins & Rudman (1999, eq. 42) / Shao & Lo (2003, eq. 19):
 
     div(grad p / rho)_i ~= sum_j m_j 8/(rho_i+rho_j)^2 (p_i - p_j) (x_ij . grad_i W_ij)/(r_ij^2 + eta^2)
 
-We assemble ``-div(grad p/rho)``: with ``b_ij = -m_j 8 (x_ij . grad_i W_ij) / ((rho_i+rho_j)^2 (r_ij^2+eta^2)) >= 0``
-row i reads ``sum_j b_ij (p_i - p_j) = -S_i``.
+with ``eta = 0.1 h``. We assemble ``-div(grad p/rho)``: with ``b_ij = -m_j 8 (x_ij . grad_i W_ij)
+/ ((rho_i+rho_j)^2 (r_ij^2+eta^2)) >= 0`` row i reads ``sum_j b_ij (p_i - p_j) = -S_i``. Only fluid
+particles are unknowns (boundary pressures: :func:`boundary_pressure`), so with equal masses the
+matrix is symmetric; free-surface rows are Dirichlet (identity) with their columns moved to the
+right-hand side, which keeps it symmetric positive definite (CG + GAMG).
 
-Walls and slides (a Neumann condition, pairwise)
-------------------------------------------------
-Boundary particles are not unknowns. For a fluid particle ``i`` and a boundary particle ``j``
-with unit normal ``n_j`` (pointing into the fluid) the pair uses ``p_j = p_i - G_ij . x_ij``, a
-first-order extension of the fluid pressure into the wall (after the fixed-ghost / local
-mirror treatments of Marrone et al. 2011 and Adami et al. 2012) with the gradient
+Walls and slides (Neumann pairs). A fluid particle ``i`` and a boundary particle ``j`` (unit normal
+``n_j`` into the fluid) use ``p_j = p_i - G_ij . x_ij``, a first-order extension of the fluid
+pressure into the wall (after Marrone et al. 2011 and Adami et al. 2012); ``b_ij G_ij . x_ij`` is
+known and goes to the right-hand side. With ``g0 = g - a_j`` (m/s^2) of the boundary particle:
 
-    G_ij = rho0 [ (u*_i - u_j) . n_j / dt ] n_j  +  rho0 lambda_i (g - a_j)_tangential
+    G_ij = rho0 [ g0 . n_j + r / max(dt, t_resp_j) ] n_j + rho0 lambda_i g0_tangential,
+    r = (u*_i - u_j) . n_j - dt g0 . n_j,    lambda_i = clip((g - a_i) . g0 / |g0|^2, 0, 1)
 
-(with the normal part's response time below)
+For ``t_resp_j <= dt`` the normal part is the projection's Neumann condition
+``dp/dn = rho0 (u*_i - u_j) . n_j / dt`` (so that ``u^{n+1} . n = u_wall . n``). The tangential
+part is hydrostatic, scaled by ``lambda_i`` (1 at rest, 0 in free fall: a jet is not held up).
+``t_resp = C h / max(u_max, sqrt(g h))`` (``C``: ``solver.slide_response_cfl = 0.2`` on the faces
+of a moving slide, 0 at rest; ``solver.wall_response_cfl = 0`` on fixed walls) answers the
+approach over the time of a CFL-C step rather than within one step, whose pressure grows as 1/dt:
+with the one-step response everywhere the Heinrich leading crest at x = 3 m fell at every
+halving of the step (6.91 / 6.67 / 6.43 / 6.17 cm at CFL 0.4 to 0.05), with ``C = 0.2`` it reads
+6.73 / 6.69 cm at CFL 0.2 / 0.1. On fixed walls ``C = 0.2`` raised
+the Buchner second peak from 1.08 to 1.83 (measured 0.88), so walls answer within the step.
+``solver.slide_tangential_gradient = "fluid"`` takes the tangential part from the fluid particle's
+own lagged ``g - a_i`` instead (:func:`own_tangent_gradient`; ``lambda = 1``): Zhou & Teng at 4 mm
+g1 R^2 0.41 against -0.03; Heinrich keeps ``"slide"``, as ``"fluid"`` carries the step into its
+wedge (halving it: peak speed 1.083 -> 1.046 m/s). Measurements: docs/notes/boundary.md.
 
-Its normal part is the projection's Neumann condition ``dp/dn = rho (u* - u_wall) . n / dt``
-(so that ``u^{n+1} . n = u_wall . n``; for fluid at rest it is ``rho0 (g - a) . n``, docs/method.md
-§5). Its tangential part is the hydrostatic estimate, scaled by
-``lambda_i = clip((g - a_i) . g / |g|^2, 0, 1)`` from the fluid particle's lagged acceleration:
-1 at rest, 0 in free fall, so a jet running along a wall is not held up by a hydrostatic
-extension.
+First-moment correction. Where the kernel is truncated (free surface, walls) the Laplacian is not
+zero for a linear pressure (a hydrostatic column would get a kink of tens of Pa at dx = 2 cm).
+Rows subtract the first moment, ``sum_j b_ij (p_i - p_j - x_ij . grad p_i)`` with the lagged
+``grad p_i = rho_i (g - a_i)``: ``(sum_j b_ij x_ij) . grad p_i`` goes to the right-hand side,
+vanishes for a full kernel and keeps the matrix symmetric.
 
-The boundary's response time (``solver.slide_response_cfl`` for the slides' faces, 0.2 by
-default; ``solver.wall_response_cfl`` for the fixed walls, 0 by default). Written as
-``(g - a_j) . n + r / dt`` with ``r = (u*_i - u_j) . n - dt (g - a_j) . n`` (the particle's
-approach before this step's gravity), the normal part stops an approaching particle within one
-step, whatever the step: its pressure grows as 1/dt where a particle next to a boundary keeps a
-normal velocity that the discrete projection never quite removes (along the faces of a moving
-slide, under a plunging sheet). With the one-step response on every boundary, the Heinrich
-(1992) waves depend on the step without converging: the leading crest at x = 3 m reads 6.91 /
-6.67 / 6.43 / 6.17 cm at CFL 0.4 / 0.2 / 0.1 / 0.05 (2 cm, 2 ranks), the same drop at every
-halving. With ``C > 0``, ``r`` is answered over ``max(dt, C h / max(u_max, sqrt(g h)))``: the
-time a CFL-C step would take, a property of the resolution rather than of the step, so that a
-shorter step no longer makes the boundary harder. Each boundary particle carries its own
-response time (``t_resp``). Measured (2 ranks; gauge RMS differences at x = 3 / 4 / 5 m,
-Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1):
-
-* one step everywhere (both C = 0): 1.97 / 1.29 / 0.67 mm, crest 6.67 / 6.43 cm;
-* C = 0.2 on every boundary: 0.38 / 0.30 / 0.25 mm, crest 6.71 / 6.68 cm; a fixed 5 ms gave
-  0.44 / 0.31 / 0.25 mm; without the ``sqrt(g h)`` floor 0.58 / 0.50 / 0.35 mm, but the still
-  tank drifted (10.9 Pa RMS, 0.045 m/s). On the fixed walls of an impact it takes out the
-  step dependence but costs elsewhere. Buchner at H/30 to T = 3.07, means of six starts
-  (``--realisation`` 0-5; standard errors 0.02-0.04 and 0.014-0.022), CFL 0.2 / CFL 0.1 with
-  ``dt_max_s`` halved: plateau 0.28 / 0.26 and impact 2.74 / 2.73 with C = 0.2 on the walls,
-  against 0.32 / 0.21 and 2.72 / 2.65 with the one-step wall (single starts had suggested the
-  opposite, 0.365 / 0.177 against 0.344 / 0.389: the spread of one start is 0.07-0.11).
-  ``validate --quick`` with C = 0.2 on the walls: 29 of 50 targets (28), the Buchner second
-  peak 1.83 (1.08; measured 0.88) with 753 particle-steps faster than 2 sqrt(g H) (2), the
-  volumes of Lobovsky +2.21 % (+1.78) and BP04 d/10 +1.05 % (+0.48), the Zhou & Teng g1 trough
-  -4.86 mm (-4.57; out of its band); the Lobovsky p1 peak 4.26 (6.60; measured 2.84), the
-  1 m x 2 m volume +0.47 % (+0.55), Koshizuka & Oka +0.96 % (+1.11), the Heinrich 4 against
-  2 cm g4 4.2 mm (5.2). So the fixed walls keep the one-step response;
-* C = 0.2 on the faces of a moving slide only (the default; a slide at rest answers within
-  the step, see ``Simulation._response_times``): 0.44 / 0.33 / 0.25 mm to 1.5 s and 3.3 / 1.8 /
-  0.9 mm over 3 s (one step: 8.2 / 2.3 / 1.7 mm; the chaos floor at x = 3 m, from PPE
-  tolerances alone, is 3.2-3.8 mm), crest 6.73 / 6.69 cm; wedge travel at 0.5 s 269.7 / 269.0
-  mm (one step: 269.2 / 266.6). At 4 cm to 1.2 s: 0.67 / 0.46 / 0.23 mm and travel 271.8 /
-  270.9 mm (one step: 2.53 / 1.56 / 0.67 mm, 265.1 / 252.3 mm; tests/test_heinrich.py). So the
-  step dependence is the slides'. ``validate --quick`` against one step everywhere: Heinrich 4
-  against 2 cm over 3 s 7.5 / 5.2 / 3.6 mm (9.5 / 6.1 / 3.9), crossings 1,332 (1,243), volume
-  +0.14 % (+0.04 %), clamped 3,512 (10,348), wedge peak speed 1.043 m/s (1.074), stop at
-  0.983 s (0.984); Zhou & Teng at 7 mm, g1 trough -4.57 mm at 0.43 s (-5.45 at 0.40; measured
-  -3.90 at 0.36), g2 R^2 0.61 (0.69), crossings 855 (1,182); the dam breaks and BP04 have no
-  slide and are unchanged bit for bit.
-
-The tangential part along a moving slide (``solver.slide_tangential_gradient``). The default,
-``"slide"``, is the hydrostatic estimate in the slide's frame above, ``lambda_i (g - a_slide)``
-tangential. ``"fluid"`` takes instead the fluid particle's own lagged ``g - a_i`` (its pressure
-gradient over rho0 as the last step's motion shows it, viscous and collision changes included;
-:func:`own_tangent_gradient`) on the faces of a moving slide, in the
-PPE pairs, the corrector, the boundary pressures and the slide's face force alike: the first-order
-Taylor extension of the fluid's own field, which differs from the default where the water
-accelerates along the face. Measured (``validate --quick``, 2 ranks, against the default):
-Zhou & Teng at 7 mm, g1 R^2 0.08 (-1.00), RMS 34 % (50 %) of the largest measured elevation, its
-leading trough -4.14 mm at 0.38 s (-4.57 at 0.43; measured -3.90 at 0.36), and a leading crest
-now found, 1.25 mm at 1.00 s (measured 1.92 at 1.06); g2 R^2 0.76 (0.61), RMS 21 % (27 %),
-trough -10.65 mm at 0.98 s (-11.58 at 1.00; measured -11.21 at 0.96), crest 5.79 mm (7.27;
-measured 6.78); crossings 1,083 (855). Heinrich, the 4 against 2 cm gauge differences over 3 s
-9.2 / 4.4 / 3.5 mm (7.5 / 5.2 / 3.6), crossings 1,089 (1,332), wedge peak speed 1.083 m/s
-(1.043), stop 0.986 s (0.983), leading crest at x = 3 m 6.64 cm (6.73), run-up 10.5 cm
-(10.2). The dam breaks, BP04 and the still tank have no moving slide and do not change. At the
-Zhou & Teng case's 4 mm (its setting since): g2 RMS 11 % (13 %), R^2 0.935 (0.904), trough -13 %
-(-20 %), crest +3 % (+10 %); g1 RMS 27 % (36 %), R^2 0.41 (-0.03), trough 17 % (26 %) too deep;
-crossings 3,045 (12,614); at 6 mm (tests/test_zhou_teng.py) the g1 trough -4.17 mm against the
-measured -3.90 (-5.76 before). Heinrich keeps ``"slide"``: halving the step (CFL 0.2 against 0.1,
-2 cm, 3 s) moves its gauges by 0.53 / 0.27 / 0.23 mm RMS to 1.5 s and 2.6 / 1.4 / 0.9 mm to 3 s
-(``"slide"``: 0.44 / 0.33 / 0.25 and 3.3 / 1.8 / 0.9), but its wedge's speed by 2.6 % at 0.8 s
-and its peak speed from 1.083 to 1.046 m/s (``"slide"``: 0.05 %): the lagged accelerations
-``a_i`` of the fluid next to the faces carry the step into the wedge's face force (a collision
-impulse enters ``a_i`` as dv/dt). Measured once, outside this code: the corrector's own pressure
-gradient of the last step, carried as particle state, in place of ``rho0 (g - a_i)``: the wedge's
-peak speed 1.043 / 1.038 m/s at CFL 0.2 / 0.1 (0.55 % apart), its gauges 0.33 / 0.22 / 0.19 mm
-RMS apart to 1.5 s and 9.2 / 1.2 / 1.2 mm to 3 s (x = 3 m: the splash's chaos), crossings 702
-(CFL 0.2). But on Zhou & Teng it is worse: at 7 mm g2 R^2 0.70 and g1 -0.40 (0.76 and 0.08 with
-``g - a_i``), and at 4 mm the run went unstable at 0.61 s (a particle thrown out of the domain at
-2.7 m/s), so it was not kept. Taking the fluid's tangential
-gradient on the fixed walls too was measured and not kept: the Lobovsky p1 first rise 2.31
-(2.49; measured 2.43) and peak 7.9 (6.6), the BP04 d/10 volume +0.70 % (+0.48), Heinrich's 4
-against 2 cm g3 10.4 mm, against a Buchner impact at 2.66 (2.75; measured 2.59), plateau 0.36
-(0.28) and a 1 m x 2 m volume of +0.43 % (+0.53).
-
-Tried and withdrawn (each broke the still tank or the dam break): a one-sided normal
-part (no suction; it also removed the support of water under a slide's overhang), and treating
-wall points whose extension is negative as air (p = 0).
-The term ``b_ij G_ij . x_ij`` is
-known and moves to the right-hand side. The matrix couples fluid particles only,
-so with equal masses it is symmetric; free-surface rows are Dirichlet (identity) and their
-columns are moved to the right-hand side, which keeps it symmetric positive definite (CG + GAMG).
-Boundary particles have no rows (their pressure for output and forces comes from
-:func:`boundary_pressure`).
-
-First-moment correction
------------------------
-Under the free surface and next to walls the kernel is truncated and the Laplacian above is not
-zero for a linear pressure field: a hydrostatic column would come out with a kink below the
-surface (tens of Pa at dx = 2 cm). We subtract the first moment explicitly,
-``sum_j b_ij (p_i - p_j - x_ij . grad p_i)``, with the lagged gradient
-``grad p_i = rho_i (g - a_i)`` of the last step: the term ``(sum_j b_ij x_ij) . grad p_i`` goes to
-the right-hand side, vanishes for a full kernel and keeps the matrix symmetric.
-
-Sources (``-S_i``)
-------------------
-* ``density_invariant``: (rho*_i - rho0) / (rho0 dt^2), rho* at the predicted positions
-  (the textbook form; sensitive to the truncated kernel under the free surface).
-* ``divergence_free``:   -div u*_i / dt (fluid neighbours; the walls act through the Neumann pairs).
-* ``blend`` (default): divergence-free plus a density relaxation
-  alpha (rho^n_i - rho0) / (rho0 dt^2) (Khayyer & Gotoh 2011 style error compensation), which
-  removes the slow volume drift of the divergence-free form and pushes back particles that
-  approach a wall. Under the free surface (truncated kernel: div r < 1.85 or a free-surface
-  neighbour) only compression is relaxed: a truncated kernel reads low without any expansion
-  and would cause suction. Tried and withdrawn against the dam breaks' growth of volume after an
-  impact (:mod:`isph_mpi.physics.indicator`): relaxing expansion there too, measured by the mean
-  distance to the two nearest other particles against dx (which a truncated kernel does not
-  lower), capped at 10 %. Volume at the end (drops counted): Koshizuka & Oka a/20 +0.81 %
-  (+1.11 % without), Buchner H/30 +1.47 % (+1.42 %), Lobovsky H/30 +1.43 % (+1.78 %; with a
-  30 % cap +1.62 %), and the Buchner plateau fell to 0.20 (0.34). Relaxing expansion on every
-  particle with a full kernel (div r >= 1.85), a free-surface neighbour or not: +0.70 / +1.36 /
-  +1.25 % (div r >= 1.9: +0.94 / +1.61 / +1.59 %), plateau 0.30, still tank unchanged. Voronoi
-  cells on Lobovsky at the end (1.4 s) put the growth next to the surface: the particles within
-  1.5 dx of a free-surface particle 3.5 % larger than dx^2 on average, those farther in 0.9 %
-  (their kernel density reads the same, -0.5 %).
+Sources ``-S_i`` (``solver.ppe_source``):
+* ``density_invariant``: ``(rho*_i - rho0) / (rho0 dt^2)``, rho* at the predicted positions.
+* ``divergence_free``: ``-div u*_i / dt`` (fluid neighbours; walls act through the Neumann pairs).
+* ``blend`` (default): divergence-free plus ``alpha (rho^n_i - rho0) / (rho0 dt^2)`` (after Khayyer
+  & Gotoh 2011), which removes the slow volume drift of the divergence-free form. Under the free
+  surface (``div r < 1.85`` or a free-surface neighbour) only compression is relaxed: a truncated
+  kernel reads low without any expansion. Measurements: docs/notes/ppe_source.md.
 """
 import numba as nb
 import numpy as np
@@ -410,27 +309,21 @@ def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_id
 
 @nb.njit(cache=True)
 def surface_pressure(normal, gravity, fs, weight, kind, n_local, rho0, depth):
-    """Dirichlet pressure of free-surface particles.
+    """Dirichlet pressure (Pa, (n_local,)) of the owned free-surface and transition rows.
 
-    A free-surface particle sits about ``depth = dx/2`` below the kinematic surface, so under an
-    upper surface it carries ``rho0 |g| depth``, the hydrostatic pressure of that layer; under a
-    vertical face or a lower surface (an overturning jet) it carries 0. In between the weight
-    ``clip(-2 n.g/|g|, 0, 1)`` ramps continuously (so that round-off in the normal cannot flip it),
-    full from 30 deg of tilt on, because the normal's tilt is unreliable where the surface meets a
-    wall. With ``depth = 0`` this is the classic ``p = 0``.
+    ``normal`` (n, 2) the outward surface normals, ``gravity`` (2,) in m/s^2, ``fs`` and ``weight``
+    as in :func:`assemble_ppe`; 0 for the other particles. A free-surface particle sits about
+    ``depth = dx/2`` below the kinematic surface, so under an upper surface it carries
+    ``rho0 |g| depth``, the hydrostatic pressure of that layer; under a vertical face or a lower
+    surface (an overturning jet) it carries 0. In between the weight ``clip(-2 n.g/|g|, 0, 1)``
+    ramps continuously (so that round-off in the normal cannot flip it), full from 30 deg of tilt
+    on, because the normal's tilt is unreliable where the surface meets a wall. With ``depth = 0``
+    this is the classic ``p = 0``. Rows in the surface transition (``weight < 1``) get the same
+    value, the pressure their penalty pulls towards.
 
-    Tried and withdrawn: carrying the particle's lagged pressure gradient ``rho0 (g - a_i)``
-    out to the surface instead of gravity alone (so that a surface particle at the root of an
-    impact jet does not sit at 0 next to neighbours at several kPa). On the Koshizuka & Oka dam
-    break the fastest particle after the far-wall impact went from 6.7 to 5.9 m/s (the front
-    arrives at 2.7 m/s), and fluid behind the wall line rose from 0 to 5,400 particle-steps by
-    0.5 s: not the cause of the fast jet. Tried again with the collision model and the wall-aware
-    shifting, as ``rho0 max(-(g - a_i) . n_i, 0) dx/2`` for every surface row (so that a jet
-    turning at a wall keeps its centripetal pressure at its face): the Buchner probe's plateau
-    fell from 0.34 to 0.28 rho g H, the Lobovsky p1 peak rose from 5.4 to 9.8, and the fluid
-    volume change went from -0.4 % to -1.6 % (Buchner) and from -0.01 % to -1.9 % (Lobovsky).
-    Rows in the surface transition
-    (``weight < 1``) get the same value, the pressure their penalty pulls towards.
+    Gravity alone, not the particle's lagged ``rho0 (g - a_i)``: with the latter's normal part the
+    Buchner probe's plateau fell from 0.34 to 0.28 rho g H. Measurements:
+    docs/notes/free_surface.md.
     """
     out = np.zeros(n_local)
     g = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2)

@@ -12,11 +12,9 @@ Sakai (2001) and Lo & Shao (2002) in its eddy-viscosity form, ``nu_t,i = (C_s dx
 
 The eddy viscosity of a fluid particle next to a wall also acts on its wall pairs, and there it
 is the film's friction: on the BP04 beach (d/20) it holds the run-up to R/d 0.434 (laboratory
-0.546). Tried: wall pairs with the laminar ``nu`` only (as a Van Driest damping would give), and
-no eddy viscosity at all. The largest run-up rose to 0.91 and 0.61 d, but only as one-sample
-excursions of a thin film (10 and 8 jumps of more than 0.05 d between samples over
-t/T = 30-45, none with the model as it is); the median run-up over that time stayed 0.35-0.38 d
-(raw monitor readings) in all three, and 401 wall crossings appeared (29 laminar). Kept as is.
+0.546); with the laminar ``nu`` on wall pairs the largest run-up jumped to 0.91 d in one-sample
+excursions of a thin film while the median stayed 0.35-0.38 d. Measurements:
+docs/notes/viscosity.md.
 """
 import numba as nb
 import numpy as np
@@ -28,8 +26,10 @@ from .kernels import pair_offset
 @nb.njit(cache=True)
 def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf, h, nu, nu_t, alpha=0.0, c0=0.0,
                          rho0=1000.0):
-    """Viscous acceleration (m/s^2) of the first ``n_local`` particles, zero for non-fluid.
-    ``nu_t`` (owned + halo) is the eddy viscosity, zeros for a laminar run.
+    """Viscous acceleration (n_local, 2) in m/s^2 of the first ``n_local`` particles, zero for
+    non-fluid, from positions ``x`` and velocities ``v`` (n, 2), masses ``m`` and densities
+    ``rho`` (n,) of owned + halo particles and the pairs' ``pf = (dW/dr)/r``; ``nu`` (m^2/s) the
+    laminar viscosity, ``nu_t`` (n,) the eddy viscosity, zeros for a laminar run.
 
     With ``alpha > 0`` the same pair loop adds the artificial viscosity of Monaghan (1992) on
     approaching pairs (``solver.artificial_viscosity``, off by default):
