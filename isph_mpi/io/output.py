@@ -6,15 +6,10 @@ are rewritten during a run (.pvd, CSV, JSON) go through a temporary file and ``o
 a killed run leaves files that open.
 
 The ``.pvd`` lists every step's ``.vtu`` pieces themselves, one ``part`` per rank (ParaView
-shows one block per rank), not the step's ``.pvtu``: ParaView 5.11's ``.pvtu`` reader (VTK
-9.2's vtkXMLPUnstructuredGridReader) hands its output to ``vtkUnstructuredGrid::SetCells``
-before the pieces have filled the cell-type array, and where the uninitialised memory holds
-the byte 42 (VTK_POLYHEDRON) the output gets empty polyhedron face arrays; a Threshold on
-``kind`` (vtkExtractCells) then indexes them and dies with SIGSEGV, at random from the second
-time step read on (seen in 4 to 6 of 8 runs of a time series; valgrind shows the uninitialised
-reads in SetCells). The serial ``.vtu`` reader that the ``.pvd`` uses now has no such step, and
-VTK 9.7's ``.pvtu`` reader no longer shows it; the ``.pvtu`` files stay, for readers that take
-one file per step.
+shows one block per rank), not the step's ``.pvtu``: ParaView 5.11's ``.pvtu`` reader (VTK 9.2)
+leaves part of its cell-type array uninitialised, and a Threshold on ``kind`` then crashed in 4 to
+6 of 8 runs of a time series; the serial ``.vtu`` reader has no such step. The ``.pvtu`` files
+stay, for readers that take one file per step. Record: docs/notes/output.md.
 """
 from __future__ import annotations
 

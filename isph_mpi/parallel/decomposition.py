@@ -1,4 +1,5 @@
-"""Slab decomposition along x: cuts, migration and halo exchange (mpi4py, buffer interface).
+"""Slab decomposition along x: cuts, migration and halo exchange (mpi4py, buffer interface;
+docs/method.md §7).
 
 Rank ``r`` owns the particles with ``cuts[r] <= x < cuts[r+1]`` (``cuts[0] = -inf``,
 ``cuts[P] = +inf``). Cuts are placed so that each rank owns about the same number of particles

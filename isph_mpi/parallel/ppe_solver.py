@@ -1,36 +1,30 @@
-"""The global PPE solve: one distributed PETSc AIJ matrix and KSP (petsc4py).
+"""The global PPE solve: one distributed PETSc AIJ matrix and KSP (petsc4py; docs/method.md §5).
 
-Each rank hands over its owned CSR rows with global column ids; the matrix is rebuilt every
-step (the sparsity moves with the particles). The KSP has the options prefix ``ppe_``; code
-defaults (CG + GAMG, warm start from the last pressure) are set first, then the case file's
-``[solver.petsc_options]``, and the command line wins over both, because options already in
-PETSc's database (from ``-ppe_...`` arguments) are never overwritten.
+Each rank hands over its owned CSR rows (:func:`isph_mpi.physics.ppe.assemble_ppe`, already split
+into PETSc's diagonal and off-diagonal blocks); the matrix is rebuilt every step (the sparsity
+moves with the particles) and solved for the owned pressures (Pa). The KSP has the options prefix
+``ppe_``; code defaults (:data:`DEFAULTS`: CG + GAMG on the true residual, warm start from the
+last pressure) are set first, then the case file's ``[solver.petsc_options]``, and the command
+line wins over both, because options already in PETSc's database (from ``-ppe_...`` arguments)
+are never overwritten.
 
-Preconditioner reuse. Building GAMG's hierarchy costs about three times a solve (measured with
-``-log_view`` on the 100k dam break: 180 ms set-up, 67 ms solve per step on 2 ranks). While the
-particles keep their owners and order (no migration, see ``Simulation``), the matrix of step n is
-a good preconditioner for step n+1: we rebuild it every ``reuse_steps`` steps (option
-``-ppe_reuse_steps``, default 10; 1 rebuilds every step) or when a solve needs more than twice the
-iterations of the last rebuild. It is still symmetric positive definite, so CG applies.
+Preconditioner reuse. Building GAMG's hierarchy costs about three times a solve (100k dam break,
+2 ranks: 180 ms set-up, 67 ms solve per step). While the particles keep their owners and order
+(no migration, see ``Simulation``), the matrix of step n is a good preconditioner for step n+1: we
+rebuild it every ``reuse_steps`` steps (option ``-ppe_reuse_steps``, default 10; 1 rebuilds every
+step) or when a solve needs more than twice the iterations of the last rebuild. It is still
+symmetric positive definite, so CG applies.
 
 Memory. At most two matrices are alive: the one the current preconditioner was built from
 (GAMG's finest level holds it) and the step's. Before the step's matrix is made, the KSP lets go
 of the last step's (a reset drops the whole hierarchy; a reused preconditioner gets its own
-matrix back as the KSP's operator). The step's matrix is the assembler's arrays themselves,
-already split into PETSc's diagonal and off-diagonal blocks (``MatCreateMPIAIJWithSplitArrays``):
-no copy of the rows exists beside it. PETSc's matrix products keep data for
-a numeric redo with the same sparsity, which a set-up from scratch never does; it is dropped
-from the hierarchy once built (``MatProductClear``, by ctypes: petsc4py has no binding). Before,
-a reused preconditioner kept three matrices alive while the next was made (the set-up's, the
-last step's and the new), and the rows stayed alive through the solve. Measured on the 20k dam
-break (2 ranks; resident memory per owned particle on the fullest rank, with ``malloc_trim``
-before each stage so that the heap's free blocks do not count): PETSc's share after a step
-720-730 -> 510-520 bytes while a preconditioner is reused (250 right after a set-up), the
-step's peak 1,840-2,040 -> 1,560-1,580 (with the split matrix below and the r^n fields let go
-after the predictor); ``bench``, alternated with the old code in the same minutes,
-2,230-2,420 -> 1,890-2,060 bytes above the baseline at 20k and 2,510-2,870 -> 1,980-2,300 at 100k.
-``-matptap_via allatonce`` also saves memory (720 -> 530 without the clear) but its set-up was
-slower (PPE 0.70-0.75 s against 0.54-0.60 s per 30 steps).
+matrix back as the KSP's operator). The step's matrix is the assembler's arrays themselves
+(``MatCreateMPIAIJWithSplitArrays``): no copy of the rows exists beside it. PETSc's matrix
+products keep data for a numeric redo with the same sparsity, which a set-up from scratch never
+does; it is dropped from the hierarchy once built (``MatProductClear``, by ctypes: petsc4py has
+no binding). With a reused preconditioner PETSc's share is 510-520 bytes per owned particle on
+the 20k dam break, against 720-730 with three matrices alive. Measurements:
+docs/notes/ppe_solver.md.
 
 Checkpoints. :meth:`reuse_state` reads the CSR rows back from the matrix behind the current
 preconditioner, so that a checkpoint carries the reuse state and a restart on the same ranks
@@ -55,46 +49,14 @@ DEFAULTS = {
     "ksp_divtol": "1e30",
     "ksp_initial_guess_nonzero": "true",
     # the tolerance on the true residual |b - A p|, not PETSc's default preconditioned one, whose
-    # meaning moves with the preconditioner: with it, rtol 1e-8 left true residuals of 1e-7
-    # (Zhou & Teng, median of 40 steps: 9.5e-8 with the older GAMG options, 1.9e-7 with those
-    # below), and the GAMG options alone moved the Zhou & Teng g2 crest by 0.7 mm and its R^2
-    # from 0.70 to 0.64 (validate --quick). On the true residual (5e-9 measured) the two option
-    # sets give R^2 0.82 and 0.78 and crests within 0.12 mm; it costs 15.1 iterations instead of
-    # 11.6 on the 20k dam break. With it, on Heinrich at 2 cm to 3 s (2 ranks), the options below
-    # stay the fastest tried: PPE 31 s (21.5 iterations) against 36 s with the preconditioner
-    # rebuilt every 3 steps, 40 s with two smoothing sweeps, 37 s with aggressive coarsening
+    # meaning moves with the preconditioner (rtol 1e-8 left true residuals of 1e-7 on Zhou &
+    # Teng); it costs 15.1 iterations instead of 11.6 on the 20k dam break. rtol stays 1e-8: 1e-6
+    # moved the Lobovsky p1 peak from 5.4 to 9.7 (docs/notes/ppe_solver.md)
     "ksp_norm_type": "unpreconditioned",
-    # rtol 1e-6 instead of 1e-8 was measured and not kept: 11.2 iterations instead of 15.0 and the
-    # 1 m x 2 m dam break to 0.2 s 9 % faster (1e-5: 9.1 iterations, 14 %), but validate --quick
-    # took 5.7 minutes instead of 6.1 while its violent-flow figures moved by more than their
-    # spread: Lobovsky p1 peak 5.4 -> 9.7 and volume -0.01 -> -0.44 %, Buchner plateau 0.34 ->
-    # 0.27, 1 m x 2 m volume -0.85 -> -1.05 %, Heinrich 4 against 2 cm g3 9.5 -> 12.2 mm.
-    # An extrapolated warm start (p^n + dt (p^n - p^(n-1)) / dt_prev) left the iterations as
-    # they were (13.31 against 13.32 on the Koshizuka & Oka dam break). On Heinrich at 2 cm to
-    # 3 s (2 ranks, PPE seconds): these options 29.3 (20.6 iterations); with
-    # -pc_gamg_threshold 0.01 or 0.02, 32.2 and 35.6 (15.6 and 15.2 iterations: denser coarse
-    # levels); with SOR smoothing (-mg_levels_ksp_type richardson -mg_levels_pc_type sor) 32.0.
-    # Freeing the assembled rows once PETSc holds its copy left the peak memory as it was
-    # (2,500 against 2,558 bytes a particle at 20k, 2,730 against 2,553 at 100k)
     # GAMG tuned on the 20k dam break (bench, 2 ranks): no aggressive (squared-graph)
     # coarsening on the first level, whose graph product was 40 % of the set-up, and one
     # smoothing sweep per level; with the preconditioner kept 10 steps the solve fell from
-    # 0.95 s to 0.62 s per 40 steps (11.4 -> 11.8 iterations).
-    # Measured and not kept, on the 1 m x 2 m dam break at 1 cm to 0.5 s (2 ranks, runs
-    # alternated in the same minutes; PETSc's own time there is 13.0 s, of which 4.45 s in 105
-    # GAMG set-ups, 72 of them after a migration, and 8.6 s in 546 solves of 18.3 iterations):
-    # * BoomerAMG (hypre 2.32, PETSc built with it from Debian's source tarball, since PETSc's
-    #   download from GitHub is not reachable here; HMIS coarsening, ext+i interpolation,
-    #   P_max 4, Chebyshev smoothing, the best of seven settings on a dumped 20,000-row matrix:
-    #   set-up 29.7 against 40.4 ms, a solve 8.3 against 10.5 ms, 6 against 15 iterations):
-    #   27.4 / 27.9 s against 28.1 / 28.6 s, PPE 12.7 / 13.0 against 13.2 / 13.5 s, 8.6
-    #   iterations a step against 18.3. Kept every 5 or 20 steps instead of 10: 28.3 / 28.4 s.
-    #   Within the machine's scatter, for a longer build and another source to fetch;
-    # * -pc_gamg_mis_k_minimum_degree_ordering: 12 against 15 iterations and a solve 16 %
-    #   shorter on the dumped matrix, but 16.1 against 18.3 iterations and 30.0 / 33.2 s
-    #   against 30.1 / 30.9 s in the run; -pc_gamg_coarse_eq_limit 2000, 12 iterations and the
-    #   same times on the dumped matrix; -pc_gamg_agg_nsmooths 0, set-up 29 ms but 47
-    #   iterations (solve 25.7 ms).
+    # 0.95 s to 0.62 s per 40 steps (docs/notes/ppe_solver.md)
     "pc_gamg_aggressive_coarsening": "0",
     "mg_levels_ksp_max_it": "1",
 }
