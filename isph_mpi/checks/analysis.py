@@ -23,6 +23,7 @@ def on_times(t_model, y_model, t):
 
 
 def rms(a):
+    """Root mean square of the finite entries of ``a``; NaN when there are none."""
     a = np.asarray(a, dtype=float)
     a = a[np.isfinite(a)]
     return float(np.sqrt(np.mean(a * a))) if len(a) else float("nan")

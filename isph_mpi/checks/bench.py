@@ -35,7 +35,9 @@ def _rss():
 
 
 def main(argv=None):
-
+    """``python -m isph_mpi bench`` (module docstring) on the ranks of ``MPI.COMM_WORLD``;
+    ``argv`` the arguments after ``bench`` (default ``sys.argv[1:]``), PETSc options among them.
+    Prints the figures on rank 0, writes the JSON file there and returns 0."""
     ours, petsc_args = split_petsc_options(list(sys.argv[1:] if argv is None else argv))
     p = argparse.ArgumentParser(prog="python -m isph_mpi bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000], help="target particle counts")

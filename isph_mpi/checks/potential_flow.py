@@ -264,6 +264,9 @@ def from_case(case, dx_m=0.005, n_layers=16, min_depth_m=0.001):
 
 
 def main(argv=None):
+    """``python -m isph_mpi.potential_flow CASE`` (module docstring): writes the reference's
+    ``gauges.csv`` and ``potential_flow.json``; returns 0, or 2 when the case cannot be read or
+    the reference cannot be set up for it (:func:`from_case`)."""
     from ..model.case import CaseError, load_case
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -319,15 +319,10 @@ def slide_particles(slide, dx, n_layers):
     its rows dx/2 + k dx above the face that lies on the incline (continuing the incline's own
     wall rows), kept inside the polygon within ``n_layers`` dx of the outline; for a sampled
     curve (many short faces, where face layers come out ragged) and a thin body on an incline.
-    Tried and withdrawn: an extra layer dx/2 inside a curved face on top of the lattice (the
-    Zhou & Teng flow broke up by t = 0.2 s instead of 0.45 s). One more particle on the bisector
-    of each acute vertex of a layered slide, where the face rows leave the 1.58 dx nearest the
-    tip of a 45 degree corner empty: it kept the fluid out of the Heinrich wedge's leading tip
-    (wall crossings 990 -> 0 at 2 cm, 2.7e-5 -> 0 per particle-step at 1 cm), but an immersed
-    wedge held at rest then felt +8.7 % of its buoyancy too much and 57 N/m sideways at 2 cm
-    (+0.7 % and 3 N/m without it; +14.4 % with the tip particle's normal on the bisector, +2.3 %
-    with half a particle's mass). Massless, so that only the collision model and the shifting's
-    wall rule saw it, it kept the buoyancy but not the fluid out (1,424 crossings at 2 cm)."""
+    Returns ``(points (n, 2) in m, outline)``. The acute vertices of a layered slide get no
+    particle of their own: one on the bisector kept the fluid out of the Heinrich wedge's tip but
+    gave an immersed wedge at rest +8.7 % of its buoyancy (+0.7 % without). Measurements:
+    docs/notes/slides.md."""
     outline = slide_outline(slide)
     if getattr(slide, "fill", "layers") == "lattice":
         poly = np.asarray(slide.polygon_m, dtype=float)

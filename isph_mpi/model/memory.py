@@ -21,7 +21,7 @@ two constants after it; each rounded up) is the sum of
 
 * the run itself: ``RUN_BYTES_PER_PARTICLE`` per particle, over all ranks together;
 * the start-up transient: ``STARTUP_BYTES_PER_POINT`` per lattice point of every water box,
-  counted on each rank. Each rank now makes only its own x window of the lattice
+  counted on each rank. Each rank makes only its own x window of the lattice
   (``Simulation.initialise``), so this is an upper bound, the whole lattice on every rank (a
   window is at most all of it); all ranks are assumed to be on this machine (for a run across
   several machines, ``--max-memory`` raises the limit);

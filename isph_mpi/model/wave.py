@@ -42,16 +42,11 @@ bottom's ``d`` (the wave's tail there is a few percent of H). The wave is built 
 axes; a case in the benchmark's axes (x = 0 at the still shoreline, x positive offshore) has
 ``direction = "negative_x"``.
 
-Measured on BP04 at d/20 (runs/synolakis_bp04_breaking.toml, t/T = 0-45, 2 ranks): with
-``grimshaw`` instead of ``boussinesq`` the profile RMS at t/T = 15 / 20 / 25 / 30 is 15.1 / 16.0 /
-7.0 / 5.2 % of H (13.8 / 18.0 / 8.0 / 5.8 %) and R/d 0.421 (0.434); the wave at the toe matches
-its own theory as well (crest 1.013 H, shape RMS 3.2 %). On the slope both waves run ahead of
-the laboratory's and steepen more (t/T = 15: crest 0.40 d near x/d = 7.6, measured 0.31 d near
-8.5), so the initial profile is not what the profiles miss; the case keeps ``boussinesq``, the
-benchmark's own sech^2.
-
-A piston wavemaker (Goring's trajectory) was the alternative; the initial condition starts the
-wave at the benchmark's t = 0 exactly and needs no moving wall.
+The BP04 case keeps ``boussinesq``, the benchmark's own sech^2: on the slope both theories run
+ahead of the laboratory's wave (at d/20 the t/T = 20 profile RMS 18.0 % of H with it, 16.0 % with
+``grimshaw``), so the initial profile is not what the profiles miss. An initial condition rather
+than a piston wavemaker starts the wave at the benchmark's t = 0 exactly and needs no moving wall.
+Measurements: docs/notes/initial_wave.md.
 """
 from __future__ import annotations
 

@@ -22,19 +22,11 @@ owned and halo particles, and the results are combined with one reduction.
   sums over its owned particles and one reduction combines them, so a probe reads the same
   on any rank count. Sampled every ``probes.interval_s`` into ``pressure.csv`` (Pa).
 
-  Measured on the Buchner dam break (H/30) against the far-wall force that the water's momentum
-  balance needs (-dP_x/dt plus the left wall's push), the probe's definition integrated up the
-  wall gives 0.81 of it over the impact (t sqrt(g/H) = 2.55-3.3) and 0.89 after it (3.5-5);
-  the collision model's wall impulses (physics/collision.py) carry part of the rest and no
-  pressure (without them the run goes unstable at 0.89 s, so the split is not measured). Tried and replaced: (1) the hydrostatic carry ``grad p_j = rho0 g`` (Adami et
-  al. 2012's wall pressure for a wall at rest) after the first step too: 0.67 and 0.89 of the
-  force; it misses the normal gradient that decelerates the water in an impact, and the probe
-  at 0.2 H read a plateau of 0.20 rho g H (0.34 with the gradient; measured 0.687). (2) The
-  PPE's own Neumann extension to the wall (with ``u*``, the pressure that would stop the
-  water's approach in one step): 1.39 and 0.99 of the force. Where the projection stops a
-  particle only in part (free-surface rows, whose pressure is given), it reads the pressure
-  that was not applied: on the Lobovsky dam break the thin front's first touch gave
-  31 rho g H at p1 (measured 2.84).
+  The corrector's gradient rather than the hydrostatic ``rho0 g`` or the PPE's Neumann
+  extension: integrated up the Buchner (H/30) far wall it gives 0.81 of the force the water's
+  momentum balance needs over the impact (0.67 hydrostatic; 1.39 with the extension, which on
+  Lobovsky read 31 rho g H at the front's first touch). Measurements:
+  docs/notes/probes_and_gauges.md.
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
@@ -47,6 +39,9 @@ from ..physics.indicator import carried_pressure, carried_pressure_sums, column_
 
 
 class Monitors:
+    """The run's in-run series (module docstring): opens the CSV files on rank 0, samples them
+    when due and appends one line per sample. Sampling is collective: every rank calls it."""
+
     def __init__(self, sim, out_dir, provenance_line="", resume=None):
         """``resume = (bytes per file, next sample time)`` continues the files of a run restarted
         from a checkpoint: each is cut back to its length at the checkpoint and appended to."""
@@ -92,6 +87,7 @@ class Monitors:
         self.files[name] = fh
 
     def due(self):
+        """True when the gauges, run-up and slide series are due at the simulation's time."""
         return self.sim.t >= self.next_t - 1e-12
 
     @property
@@ -153,6 +149,7 @@ class Monitors:
         return {name: fh.tell() for name, fh in self.files.items()}
 
     def close(self):
+        """Close the CSV files (rank 0)."""
         for fh in self.files.values():
             fh.close()
         self.files = {}
@@ -178,6 +175,9 @@ class Monitors:
         return (xs >= sim.cuts[sim.rank]) & (xs < sim.cuts[sim.rank + 1])
 
     def gauges(self, x_all, m_all, k_all):
+        """Elevation (m above the still-water level, NaN where dry) at each gauge, the same on
+        every rank; ``x_all``, ``m_all``, ``k_all``: the owned + halo positions (n, 2), masses and
+        kinds. Collective."""
         sim = self.sim
         step = 0.25 * sim.dx
         y0, y1 = self.case.domain_box_m[2], self.case.domain_box_m[3]
@@ -194,6 +194,9 @@ class Monitors:
         return np.where(res < -1e29, np.nan, res)
 
     def runup(self, x_all, m_all, k_all):
+        """Run-up on the beach line (module docstring) from the owned + halo particles, the same
+        on every rank: ``[height above the still-water level (m), distance along the beach from
+        its lower end (m)]``, NaNs where the beach is dry. Collective."""
         sim = self.sim
         (xa, ya), (xb, yb) = self.case.runup_beach_m
         a, b = np.array([xa, ya]), np.array([xb, yb])
