@@ -510,7 +510,11 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
 
 
 def main(argv):
-
+    """``python -m isph_mpi validate`` (module docstring) with the arguments ``argv`` after
+    ``validate``: runs the items (each case under its own ``mpirun``), scores them against
+    :data:`TARGETS` and writes the report with its JSON record and figures (``--render``: the
+    report from a record, :func:`render_main`). Returns the exit status: 0 when every target is
+    met and every item ran, 1 otherwise."""
     p = OneLineParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
     p.label = "isph_mpi validate"
     g = p.add_mutually_exclusive_group()

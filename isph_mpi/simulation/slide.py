@@ -31,17 +31,9 @@ Motions
   last solved pressure (the force at time t); the viscous shear force (nu = 1e-6 m2/s) is
   left out. The motion is integrated by velocity Verlet (:meth:`SlideMotion._advance`).
 
-Time integration of a free slide, measured on Heinrich at 2 cm to 1.5 s, CFL 0.2 against 0.1
-(wedge peak speed; travel at t = 0.5 s; gauge RMS differences at x = 3 / 4 / 5 m):
-
-* semi-implicit Euler (``v += dt a; s += dt v``): 1.046 / 1.070 m/s; 273.4 / 269.1
-  mm; 1.97 / 1.38 / 0.75 mm;
-* velocity Verlet (kept): 1.068 / 1.071 m/s; 269.2 / 266.6 mm; 1.97 / 1.29 / 0.67 mm: the step
-  at CFL 0.2 now gives the wedge of the halved step. The gauges' own step dependence (the
-  x = 3 m crest 6.67 against 6.43 cm) is the water's, not the wedge's;
-* tried and not kept: the face pressure without the Neumann extension's velocity term (the
-  fluid's pressure carried by ``rho0 (g - a)`` alone, Adami et al. 2012): travel 275.4 / 275.0
-  mm, but peak speed 1.063 / 1.135 m/s and the x = 3 m gauge 2.62 mm.
+Why velocity Verlet: on Heinrich at 2 cm the wedge's peak speed is
+1.068 / 1.071 m/s at CFL 0.2 / 0.1, against 1.046 / 1.070 with semi-implicit Euler. Measurements:
+docs/notes/slides.md.
 """
 from __future__ import annotations
 
@@ -262,14 +254,10 @@ def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0
     gradient is each fluid particle's own lagged ``g - a_i`` (``fluid_g_minus_a[i]``), as the
     PPE's pairs take it (``solver.slide_tangential_gradient = "fluid"``).
 
-    Tried and not kept: the pressure probes' reading instead (each fluid particle's pressure
-    carried along its corrector gradient, :func:`isph_mpi.physics.indicator.carried_pressure`),
-    which is exact for a linear field and reads what the projection applied where this extension
-    reads what would stop the water in one step. The Heinrich wedge's peak speed then moved with
-    resolution, 1.139 / 1.066 m/s at 4 / 2 cm (stop at 0.950 / 0.973 s), against 1.056 / 1.048 /
-    1.060 m/s at 4 / 2 / 1 cm with this one, and the 4 against 2 cm gauge differences over 3 s
-    grew from 11.4 / 5.2 / 4.4 to 12.0 / 6.7 / 5.5 mm; the buoyancy of a wedge at rest was the
-    same (+0.9 % against +0.7 % at 2 cm)."""
+    Returns (len(points),) in Pa. The extension reads what would stop the water in one step; the
+    pressure probes' reading (carried along each particle's corrector gradient) made the Heinrich
+    wedge's peak speed move with resolution (1.139 / 1.066 m/s at 4 / 2 cm, against 1.056 / 1.048
+    with this one). Measurements: docs/notes/slides.md."""
     out = np.zeros(len(points))
     for q in range(len(points)):
         s = 0.0
