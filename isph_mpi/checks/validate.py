@@ -1,8 +1,11 @@
-"""``python -m isph_mpi validate [--quick | --full] [--out DIR] [--report FILE] [--ranks N]``
+"""``python -m isph_mpi validate [--quick | --full] [--out DIR] [--report FILE] [--ranks N] [--render JSON]``
 
 Runs the validation cases, post-processes each with its script in ``postprocess/``, and writes
-one report: ``docs/validation.md`` (a table per case, every figure beside its reference and its
-target, the PNGs copied into ``docs/validation/``) and ``docs/validation.json`` (the same rows).
+one report: ``docs/validation.md`` (``--full``: ``docs/validation_full.md``; a summary, a table
+per case with every figure beside its reference and its target, the PNGs copied into
+``docs/validation/`` with a caption each) and its JSON record ``docs/validation.json`` (every
+row, run and caption). The report is rendered from the record alone (:func:`render_report`), so
+``--render docs/validation.json`` rewrites it without running anything.
 
 * ``--quick`` (default): coarse spacings, about 8 minutes on 2 cores, and the BP04 breaking
   wave at d/10 (``--only bp04``: 2-7 minutes);
@@ -45,7 +48,7 @@ from ..cmdline import OneLineParser
 from ..io.output import read_snapshots
 from ..host import git_hash, machine
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the checkout: isph_mpi/checks/validate.py
 POST = ROOT / "postprocess"
 RUNS = ROOT / "runs"
 G = 9.81
@@ -58,9 +61,10 @@ class Row:
     reference: str = ""
     target: str = ""
     ok: bool | None = None  # None: reported, no target
+    key: str | None = None  # its TARGETS key (REACHED for the end time); None: reported, no target
 
     def as_dict(self):
-        return {k: getattr(self, k) for k in ("quantity", "model", "reference", "target", "ok")}
+        return {k: getattr(self, k) for k in ("quantity", "model", "reference", "target", "ok", "key")}
 
 
 @dataclass
@@ -68,8 +72,11 @@ class Item:
     name: str
     title: str
     rows: list = field(default_factory=list)
-    figures: list = field(default_factory=list)  # PNG paths
+    figures: list = field(default_factory=list)  # (PNG path, caption)
     runs: list = field(default_factory=list)  # (label, summary dict)
+    label: str = ""  # the case's short name in the report's summary
+    spacing: str = ""  # the spacing of its runs, as the summary shows it
+    no_plot: str = ""  # why the item has no plot, if it has none
 
 
 @dataclass(frozen=True)
@@ -79,6 +86,7 @@ class Target:
     reference: str
     band: str = ""
     test: object = None  # value -> bool
+    per_row: bool = False  # each row shows the measured value it is compared with; reference names its source
 
 
 def _within(ref, rel):
@@ -96,8 +104,7 @@ def _near(ref, d):
 PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
 # interFoam (OpenFOAM v1912, VOF with air; README, Validation) on the same flow: the water
 # faster than 8.9 m/s at 0.80 s (0.041 m^2 with 2 cm cells, 0.040 with 1 cm), in particles of dx^2
-VOF_FAST = {0.02: "VOF (interFoam, 2 cm cells): the water of 103 (0.80 s), up to 16.1 m/s",
-            0.01: "VOF (interFoam, 1 cm cells): the water of 398 (0.80 s), up to 14.3 m/s"}
+VOF_FAST = "VOF (interFoam): the water of 103 (2 cm cells) and of 398 (1 cm) at 0.80 s, up to 16.1 and 14.3 m/s"
 
 #: Every band the validation holds, beside its reference: the one table the items score against
 #: and the report prints (the issues' "must show"; the README's figures come from the report).
@@ -108,7 +115,7 @@ TARGETS = {
     "still_tank.speed_m_s": Target("0", "< 1e-3", lambda v: v < 1e-3),
     "front_1x2m.front_m": Target("1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
                                  _within(1.63, 0.02)),
-    "front_1x2m.fast_after_impact": Target(PYSPH_2CM, "<= 20", lambda n: n <= 20),
+    "front_1x2m.fast_after_impact": Target(f"{PYSPH_2CM}; {VOF_FAST}", "<= 20", lambda n: n <= 20),
     "koshizuka_oka.front_vs_mps": Target("MPS 1996", "<= 10 %", lambda e: e <= 0.10),
     "koshizuka_oka.front_vs_martin_moyce": Target("peers run 16-18 % ahead of Martin & Moyce"),
     "buchner.p_02H_plateau": Target("0.687 (Buchner 2002)", "+- 10 %", _within(0.687, 0.10)),
@@ -121,14 +128,85 @@ TARGETS = {
     "heinrich.stop_time_s": Target("about 1 (expected for the free wedge)", "0.9-1.1", lambda t: 0.9 <= t <= 1.1),
     "heinrich.crest_speed": Target("1 (long wave)", "+- 10 %", _within(1.0, 0.10)),
     "heinrich.convergence_rms_mm": Target("0", "< 5", lambda r: r < 5.0),
-    "zhou_teng.rms_over_max": Target("the record", "<= 20 %", lambda r: r <= 0.20),
+    "zhou_teng.rms_over_max": Target("the record", "<= 20 %", lambda r: r <= 0.20, per_row=True),
     "zhou_teng.g2_r2": Target("0.931 (the paper's best model)", ">= 0.93", lambda r: r >= 0.93),
     "bp04.profile_rms_over_H": Target("Synolakis (1987) profiles", "<= 15 %", lambda r: r <= 0.15),
-    "bp04.max_runup_R_d": Target("0.547: the lab's points at H/d 0.29-0.31", "+- 10 %", _within(0.5465, 0.10)),
+    "bp04.max_runup_R_d": Target("0.547: the lab's points at H/d 0.29-0.31", "+- 10 %", _within(0.5465, 0.10),
+                                 per_row=True),
     "bp04.runup_convergence": Target("0", "within 5 %", lambda r: abs(r) <= 0.05),
     "bp04.fast_share": Target("", "<= 0.1 %", lambda f: f <= 0.001),
     "zhou_teng.leading_wave": Target("the record", "+- 20 %, +- 0.1 s",
-                                     lambda mt: abs(mt[0] - mt[2]) <= 0.2 * abs(mt[2]) and abs(mt[1] - mt[3]) <= 0.1),
+                                     lambda mt: abs(mt[0] - mt[2]) <= 0.2 * abs(mt[2]) and abs(mt[1] - mt[3]) <= 0.1,
+                                     per_row=True),
+}
+
+#: the key of every run's "simulated time reached" row: a precondition of its figures, not a score
+REACHED = "run.end_time"
+
+
+@dataclass(frozen=True)
+class OwnFigure:
+    """A figure of a quick-spacing row as a run at the case's own spacing gave it: ``row`` is a
+    part of the row's quantity that names it alone, ``met`` whether it is within the row's band
+    (None: not known from the source)."""
+
+    row: str
+    spacing: str
+    value: str
+    met: bool | None
+
+
+#: Figures at the cases' own spacings beside the ``--quick`` rows, from the full-spacing runs the
+#: README reports (its Validation section at README_AT); a quick-spacing miss whose figure here
+#: is met is marked in the report as the quick spacing's. The quick report carries them in its
+#: JSON record; a ``--full`` report has its own figures and none of these.
+README_AT = "3773977"
+AT_OWN_SPACING = {
+    "front_1x2m": (f"README.md at {README_AT}, Validation: the jet after the 1 m x 2 m impact (dx = 1 cm, 2 ranks)",
+                   (OwnFigure("most fluid particles faster", "dx = 1 cm", "422 (t = 0.80 s; 414 on 1 rank)", False),)),
+    "lobovsky": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Lobovsky at the "
+                 "case's H/60 (one start)",
+                 (OwnFigure("p1 first rise", "H/dx = 60", "2.42 (one start)", True),
+                  OwnFigure("p1 impact peak", "H/dx = 60", "10.1 (a spike at T = 2.84; one start)", False),
+                  OwnFigure("fluid volume change", "H/dx = 60", "-1.1 %", False))),
+    "buchner": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Buchner at H/60 "
+                "(two starts)",
+                (OwnFigure("first-impact plateau", "H/dx = 60", "0.17, 0.23 (two starts)", False),
+                 OwnFigure("impact time", "H/dx = 60", "2.83, 2.75 (two starts)", False),
+                 OwnFigure("plateau after the run's own impact", "H/dx = 60", "0.19 (one start)", None))),
+    "heinrich": (f"README.md at {README_AT}, Validation: Heinrich at 1 cm (53,725 fluid particles, to 3 s, "
+                 "12 minutes on 2 cores)",
+                 (OwnFigure("g3: RMS difference", "2 cm against 1 cm", "9.1", False),
+                  OwnFigure("g4: RMS difference", "2 cm against 1 cm", "4.0", True),
+                  OwnFigure("g5: RMS difference", "2 cm against 1 cm", "3.2", True),
+                  OwnFigure("fluid volume change", "dx = 1 cm", "+0.10 % (4 drops)", True),
+                  OwnFigure("wall crossings", "dx = 1 cm", "1.0e-05 (1,312), at the band's edge as printed", None))),
+    "zhou_teng": (f"README.md at {README_AT}, Validation: Zhou & Teng Case A at its own spacing, dx = 4 mm "
+                  "(54,142 fluid particles, 4.0 minutes on 2 cores), the paper's alignment, 0-2 s",
+                  (OwnFigure("isph_mpi, g1: RMS", "dx = 4 mm", "27 %", False),
+                   OwnFigure("isph_mpi, g1: R^2", "dx = 4 mm", "0.41", None),
+                   OwnFigure("isph_mpi, g1: leading trough", "dx = 4 mm", "17 % too deep (its time not in the source)",
+                             None),
+                   OwnFigure("isph_mpi, g1: leading crest", "dx = 4 mm", "26 % low", False),
+                   OwnFigure("isph_mpi, g2: RMS", "dx = 4 mm", "11 %", True),
+                   OwnFigure("isph_mpi, g2: R^2", "dx = 4 mm", "0.935", True),
+                   OwnFigure("isph_mpi, g2: leading trough", "dx = 4 mm", "-13 % (its time not in the source)", None),
+                   OwnFigure("isph_mpi, g2: leading crest", "dx = 4 mm", "+3 % (its time not in the source)", None),
+                   OwnFigure("fluid volume change", "dx = 4 mm", "+0.12 %", True),
+                   OwnFigure("wall crossings", "dx = 4 mm", "4.6e-05 (3,045)", False))),
+    "bp04": (f"README.md at {README_AT}, Validation: the BP04 table, column d/50 (77,819 fluid particles, "
+             "2,980 s on 2 cores)",
+             (OwnFigure("profile t/T = 15", "dx = d/50", "13.4 %", True),
+              OwnFigure("profile t/T = 20", "dx = d/50", "12.1 %", True),
+              OwnFigure("profile t/T = 25", "dx = d/50", "6.6 %", True),
+              OwnFigure("profile t/T = 30", "dx = d/50", "5.2 %", True),
+              OwnFigure("largest run-up", "dx = d/50", "0.537 (43.4)", True),
+              OwnFigure("crest height at the toe", "dx = d/50", "1.028", None),
+              OwnFigure("crest time at the toe", "dx = d/50", "+0.11", None),
+              OwnFigure("wave shape at the toe", "dx = d/50", "3.3 %", None),
+              OwnFigure("most fluid faster", "dx = d/50", "0", True),
+              OwnFigure("fluid volume change", "dx = d/50", "+0.25 %", True),
+              OwnFigure("wall crossings", "dx = d/50", "1.8e-07", True))),
 }
 
 
@@ -139,7 +217,7 @@ def scored(key, quantity, value, shown, reference=None):
     if t.test is not None:
         finite = value is not None and all(math.isfinite(x) for x in np.atleast_1d(np.asarray(value, float)))
         ok = bool(finite and t.test(value))
-    return Row(quantity, shown, t.reference if reference is None else reference, t.band, ok)
+    return Row(quantity, shown, t.reference if reference is None else reference, t.band, ok, key)
 
 
 class Validation:
@@ -190,7 +268,7 @@ def health_rows(summary, end_s):
     why = why.get("message", str(why)).split(" at step")[0] if isinstance(why, dict) else str(why)
     rows = [
         Row("simulated time reached (s)", f"{summary['t_end']:.4g}" + ("" if reached else f" (stopped: {why})"), "",
-            f"{end_s:.4g}", reached),
+            f"{end_s:.4g}", reached, REACHED),
         scored("run.volume", "fluid volume change", vol,
                f"{100 * vol:+.2f} %" + (f" ({summary['spray_particles']} drops)" if summary.get("spray_particles")
                                           else "")),
@@ -231,6 +309,8 @@ def still_tank(v: Validation):
                 scored("still_tank.speed_m_s", "largest speed at the end (m/s)", umax, f"{umax:.1e}")]
     it.rows += health_rows(s, 2.0)
     it.runs.append((f"dx = {dx:g} m", s))
+    it.label, it.spacing = "Still tank", f"dx = {100 * dx:g} cm"
+    it.no_plot = "the record holds the end state's pressure error and speed, not a series to plot."
     return it
 
 
@@ -256,10 +336,12 @@ def front_1x2m(v: Validation):
     it.rows.append(scored("front_1x2m.front_m", "front at t = 0.25 s (m)", front, _num(front, "{:.3f}")))
     it.rows.append(scored("front_1x2m.fast_after_impact", f"most fluid particles faster than 2 sqrt(g H) = "
                           f"{ritter:.2f} m/s in a snapshot after the impact (0.65 s)", n_fast,
-                          f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s",
-                          reference=(f"{PYSPH_2CM}; " if dx == 0.02 else "") + VOF_FAST[dx]))
+                          f"{n_fast} (t = {_num(t_fast, '{:.2f}')} s), up to {u_max:.1f} m/s"))
     it.rows += health_rows(s, end)
     it.runs.append((f"dx = {dx:g} m", s))
+    it.label, it.spacing = "Dam break 1 m x 2 m", f"dx = {100 * dx:g} cm"
+    it.no_plot = ("the record holds the front at 0.25 s and the largest count of fast particles, not their "
+                  "series; the snapshots stay in the run's folder.")
     return it
 
 
@@ -277,8 +359,11 @@ def koshizuka_oka(v: Validation):
                 scored("koshizuka_oka.front_vs_martin_moyce", "front x/a against Martin & Moyce, T <= 2.5 (mean)",
                        float(np.mean(mm)), f"{100 * np.mean(mm):+.1f} %")]
     it.rows += health_rows(s, 1.5)
-    it.figures.append(folder / "front.png")
     it.runs.append((f"dx = a/{a / dx:.0f}", s))
+    it.label, it.spacing = "Koshizuka & Oka dam break", f"dx = a/{a / dx:.0f}"
+    it.figures.append((folder / "front.png", f"The surge front x/a against t (2g/a)^1/2 at {it.spacing} (line), "
+                       "beside Martin & Moyce's (1952) measurements (circles) and Koshizuka & Oka's (1996) MPS "
+                       "computation (squares); the rows score the front for T <= 2.5."))
     return it
 
 
@@ -287,31 +372,35 @@ def koshizuka_oka(v: Validation):
 REALISATIONS = 3
 
 
-def _pressure_item(v, name, title, case, H, quick_div, measures):
+def _pressure_item(v, name, title, case, H, quick_div, measures, label, probes, measured):
     """A dam-break probe item: each measure is the mean over :data:`REALISATIONS` samples of the
     run, scored on that mean, with every sample shown; the health rows and the plot are those
     of the unperturbed sample."""
-    it = Item(name, title)
+    it = Item(name, title, label=label)
     dx = H / (quick_div if v.mode == "quick" else 60)
     end = 8.0 * math.sqrt(H / G)
     results, first = [], None
     for k in range(REALISATIONS):
-        label = name if k == 0 else f"{name}_r{k}"
-        folder, s = v.run(RUNS / case, label, dx, end, extra=("--realisation", str(k)) if k else ())
+        run_label = name if k == 0 else f"{name}_r{k}"
+        folder, s = v.run(RUNS / case, run_label, dx, end, extra=("--realisation", str(k)) if k else ())
         v.post("dambreak_pressure.py", folder)
         results.append(json.loads((folder / "pressure.json").read_text()))
         it.runs.append((f"H/dx = {H / dx:.0f}" + (f", realisation {k}" if k else ""), s))
         first = first or (folder, s)
-    for probe, key, label in measures:
+    for probe, key, what in measures:
         samples = [r["probes"][probe][key]["model"] for r in results]
         values = [e[0] if isinstance(e, list) else e for e in samples]
         mean = float(np.mean(values))
         shown = ", ".join(_num(x, "{:.3f}") + (f" at T = {e[1]:.2f}" if isinstance(e, list) else "")
                           for x, e in zip(values, samples))
-        it.rows.append(scored(f"{name}.{probe}_{key}", f"{probe} {label}: mean of {len(values)} samples",
+        it.rows.append(scored(f"{name}.{probe}_{key}", f"{probe} {what}: mean of {len(values)} samples",
                               mean, f"{_num(mean, '{:.3f}')} ({shown})"))
     it.rows += health_rows(first[1], end)
-    it.figures.append(first[0] / "pressure.png")
+    it.spacing = f"H/dx = {H / dx:.0f}, {REALISATIONS} samples"
+    it.figures.append((first[0] / "pressure.png", f"Wall pressure p/(rho g H) against t (g/H)^1/2 at {probes}, "
+                       f"H/dx = {H / dx:.0f}, the unperturbed sample (line), beside the measured curve "
+                       f"(circles, {measured}); the rows score the mean of the "
+                       f"{REALISATIONS} samples."))
     return it
 
 
@@ -323,7 +412,8 @@ def buchner(v: Validation):
                            ("p_02H", "impact_time", "impact time (P first above 0.35), T"),
                            ("p_02H", "second_peak", "second peak, 5 <= T <= 7"),
                            ("p_02H", "plateau_after_impact",
-                            "plateau after the run's own impact, mean over 0.11-0.26 after it")])
+                            "plateau after the run's own impact, mean over 0.11-0.26 after it")],
+                          "Buchner dam break", "the probe 0.2 H above the floor", "Buchner 2002")
 
 
 def lobovsky(v: Validation):
@@ -331,7 +421,9 @@ def lobovsky(v: Validation):
                           "and p3 (30 mm) (runs/dambreak_lobovsky.toml)", "dambreak_lobovsky.toml", 0.3, 30,
                           [("p1", "first_rise", "first rise (P first above 0.5), T"),
                            ("p1", "peak", "impact peak, 2.3 <= T <= 3.2"),
-                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2")])
+                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2")],
+                          "Lobovsky dam break", "the sensors p1, p3 and p4 (z = 3, 30 and 80 mm)",
+                          "Lobovsky et al. 2014")
 
 
 def heinrich(v: Validation):
@@ -366,7 +458,17 @@ def heinrich(v: Validation):
         it.rows.append(scored("heinrich.convergence_rms_mm", f"{g}: RMS difference {100 * spacings[0]:g} cm against "
                               f"{100 * spacings[1]:g} cm (mm), 0-3 s", 1000 * r, f"{1000 * r:.1f}"))
     it.rows += health_rows(s, 3.0)
-    it.figures += [fine / "heinrich_series.png", fine / "heinrich_profiles.png", fine / "convergence.png"]
+    coarse_cm, fine_cm = (f"{100 * dx:g} cm" for dx in spacings)
+    it.label, it.spacing = "Heinrich free wedge", f"dx = {coarse_cm} and {fine_cm}"
+    no_data = "No measured series of this case is in the repository; its references are the wedge's stop and " \
+              "the long-wave speed (rows above)."
+    it.figures += [(fine / "heinrich_series.png", f"At dx = {fine_cm}, against t: the surface elevation at the "
+                    "gauges x = 3, 4 and 5 m (top), the run-up on the 15 deg beach (middle) and the wedge's speed "
+                    f"(bottom). {no_data}"),
+                   (fine / "heinrich_profiles.png", f"The free surface (the top particle per 5 cm) at the snapshot "
+                    f"times, dx = {fine_cm}. {no_data}"),
+                   (fine / "convergence.png", f"The gauge series at x = 3, 4 and 5 m at dx = {coarse_cm} and "
+                    f"{fine_cm}, 0-3 s: the convergence rows above (RMS difference, target < 5 mm).")]
     return it
 
 
@@ -406,8 +508,12 @@ def zhou_teng(v: Validation):
                 else:
                     it.rows.append(Row(label, f"{m:.2f} at {tm:.2f}", f"{e:.2f} at {te:.2f}"))
     it.rows += health_rows(s, 2.0)
-    it.figures.append(folder / "bp11_gauges.png")
     it.runs.append((f"dx = {1000 * dx:g} mm", s))
+    it.label, it.spacing = "Zhou & Teng Case A", f"dx = {1000 * dx:g} mm"
+    it.figures.append((folder / "bp11_gauges.png", f"The surface elevation at g1 (top) and g2 (middle) at "
+                       f"{it.spacing} (line) against the record at file time + 0.064 s (dots, Zhou & Teng 2010, "
+                       "NTHMP BP11) and the linear potential flow from the same inputs (dashed); bottom, the "
+                       "slide's displacement as prescribed against the measured."))
     return it
 
 
@@ -454,7 +560,11 @@ def bp04(v: Validation):
                           f"{h['fast_speed_m_s']:.2f} m/s in a snapshot", h["largest_fast_share_in_a_snapshot"],
                           f"{100 * h['largest_fast_share_in_a_snapshot']:.3f} % (t = {h['at_t_s']:.2f} s)"))
     it.rows += health_rows(it.runs[-1][1], end)
-    it.figures.append(folder / "bp04.png")
+    it.label, it.spacing = "Synolakis BP04", "dx = " + " and ".join(f"d/{dv}" for dv in divs)
+    it.figures.append((folder / "bp04.png", f"At dx = d/{div}: the surface at t/T = 15, 20, 25 and 30 (line: the "
+                       "indicator's surface; thin: the highest particle + dx/2) against Synolakis's (1987) "
+                       "profiles (dots); the wave at the toe against the solitary wave (dashed); the run-up R/d "
+                       f"against the laboratory's {res['runup']['lab_R_d']:.3f} (dashed, band +- 10 %)."))
     return it
 
 
@@ -468,45 +578,194 @@ def _machine():
     return f"{m['cores']} cores, {m['cpu_model']}"
 
 
+def targets_record():
+    """``TARGETS`` as the JSON record holds it: key -> reference and band."""
+    return {k: {"reference": t.reference, "band": t.band} for k, t in TARGETS.items()}
+
+
+def own_spacing_record(name):
+    """The :data:`AT_OWN_SPACING` entry of an item as the quick record holds it (None: it has none)."""
+    if name not in AT_OWN_SPACING:
+        return None
+    source, figures = AT_OWN_SPACING[name]
+    return {"source": source, "figures": [{"row": f.row, "spacing": f.spacing, "value": f.value, "met": f.met}
+                                          for f in figures]}
+
+
 def write_report(items, failures, report, mode, ranks, wall, git=None):
+    """Copy each item's PNGs beside ``report``, write the JSON record (``report`` with ``.json``)
+    and the report rendered from that record alone (:func:`render_report`)."""
     from .. import __version__
 
     fig_dir = report.parent / report.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
-    mark = {True: "yes", False: "**no**", None: ""}
-    lines = [f"# Validation report ({mode})", "",
-             f"Written by `python -m isph_mpi validate --{mode}` on {datetime.date.today().isoformat()}: "
-             f"isph_mpi {__version__}, git {git or git_hash()}, {ranks} MPI ranks, {_machine()}; "
-             f"{wall / 60:.0f} minutes in all. No run has the speed cap or the push-out on; the "
-             "negative-pressure clamp acts where a case keeps it, and each table counts its particle-steps.", ""]
-    n_ok = sum(r.ok is True for it in items for r in it.rows)
-    n_no = sum(r.ok is False for it in items for r in it.rows)
-    lines += [f"Targets met: {n_ok} of {n_ok + n_no}.", ""]
+    record = {"format": RECORD_FORMAT, "mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(),
+              "date": datetime.date.today().isoformat(), "version": __version__, "wall_seconds": wall, "items": {}}
     for it in items:
-        lines += [f"## {it.title}", ""]
-        runs = "; ".join(f"{label}: {s['n_fluid']:,} fluid + {s['n_boundary']:,} boundary particles, "
-                         f"{s['steps']} steps, {s['wall_seconds']:.0f} s" for label, s in it.runs)
-        lines += [f"Runs: {runs}.", "", "| quantity | isph_mpi | reference | target | met |", "|---|---|---|---|---|"]
-        for r in it.rows:
-            lines.append(f"| {r.quantity} | {r.model} | {r.reference} | {r.target} | {mark[r.ok]} |")
-        lines.append("")
-        for png in it.figures:
+        figures = []
+        for png, caption in it.figures:
             if Path(png).is_file():
                 dest = fig_dir / f"{it.name}_{Path(png).name}"
                 shutil.copyfile(png, dest)
-                lines += [f"![{it.name} {Path(png).stem}]({fig_dir.name}/{dest.name})", ""]
-    for name, msg in failures:
+                figures.append({"file": f"{fig_dir.name}/{dest.name}", "caption": caption})
+        no_plot = it.no_plot or ("" if figures else "the post-processing wrote no PNG (matplotlib missing?).")
+        entry = {"title": it.title, "label": it.label or it.name, "spacing": it.spacing,
+                 "runs": [{"label": label, **{k: s[k] for k in ("n_fluid", "n_boundary", "steps", "wall_seconds")}}
+                          for label, s in it.runs],
+                 "rows": [r.as_dict() for r in it.rows], "figures": figures, "no_plot": no_plot}
+        if mode == "quick" and own_spacing_record(it.name):
+            entry["at_own_spacing"] = own_spacing_record(it.name)
+        record["items"][it.name] = entry
+    record["failures"] = dict(failures)
+    record["targets"] = targets_record()
+    report.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    report.write_text(render_report(record))
+
+
+#: the JSON record's layout: 2 added each row's TARGETS key, the runs, the figures with their
+#: captions, the summary's labels and the figures at the cases' own spacings
+RECORD_FORMAT = 2
+
+
+def _own_figure(entry, row):
+    """The figure at the case's own spacing beside a row (its quantity names it), or None."""
+    found = [f for f in (entry.get("at_own_spacing") or {}).get("figures", []) if f["row"] in row["quantity"]]
+    return found[0] if found else None
+
+
+def _scored(row):
+    """A row counted in "met of scored": it has a verdict and is not the end-time precondition."""
+    return row["ok"] is not None and row.get("key") != REACHED
+
+
+def _duration(seconds):
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
+def render_report(record):
+    """The markdown report from the JSON record alone (what :func:`write_report` writes and
+    ``validate --render`` rewrites): a summary table, a section per item with its runs, its rows,
+    the figures at the case's own spacing beside the quick rows, and its captioned plots; the
+    targets at the end."""
+    quick = record["mode"] == "quick"
+    items = record["items"]
+    lines = [f"# Validation report ({record['mode']})", "",
+             f"Written by `python -m isph_mpi validate --{record['mode']}` on {record['date']}: isph_mpi "
+             f"{record['version']}, git {record['git']}, {record['ranks']} MPI ranks, {record['machine']}; "
+             f"{record['wall_seconds'] / 60:.0f} minutes in all. No run has the speed cap or the push-out on; the "
+             "negative-pressure clamp acts where a case keeps it, and each table counts its particle-steps.", ""]
+
+    # the summary
+    n_met = n_scored = n_reached = n_quick = n_miss = 0
+    table = ["| case | spacing | end time reached | targets met | "
+             + ("misses met at the full spacing | " if quick else "") + "run time |",
+             "|---|---|---|---|" + ("---|" if quick else "") + "---|"]
+    for entry in items.values():
+        rows = entry["rows"]
+        scored_rows = [r for r in rows if _scored(r)]
+        met = sum(r["ok"] is True for r in scored_rows)
+        misses = [r for r in scored_rows if r["ok"] is False]
+        reached = [r for r in rows if r.get("key") == REACHED]
+        ok_end = all(r["ok"] for r in reached)
+        end = "yes" if ok_end else "**no**: " + ", ".join(
+            "t = {0} s of {2} s {1}".format(*r["model"].partition(" ")[::2], r["target"]).strip()
+            for r in reached if not r["ok"])
+        n_met, n_scored, n_reached = n_met + met, n_scored + len(scored_rows), n_reached + ok_end
+        cell = ""
+        if quick:
+            own = [_own_figure(entry, r) for r in misses]
+            k = sum(bool(f and f["met"]) for f in own)
+            n_quick, n_miss = n_quick + k, n_miss + len(misses)
+            spacings = sorted({f["spacing"] for f in own if f and f["met"]})
+            cell = ("-" if not misses else f"{k} of {len(misses)}" + (f" ({', '.join(spacings)})" if k else "")) + " | "
+        seconds = sum(run["wall_seconds"] for run in entry["runs"])
+        table.append(f"| {entry['label']} | {entry['spacing']} | {end} | {met} of {len(scored_rows)} | {cell}"
+                     f"{_duration(seconds)} |")
+    table.append(f"| all | | {n_reached} of {len(items)} | {n_met} of {n_scored} | "
+                 + (f"{n_quick} of {n_miss} | " if quick else "") + f"{record['wall_seconds'] / 60:.0f} min |")
+    lines += ["## Summary", "",
+              f"Targets met: {n_met} of {n_scored} scored figures. Reaching the simulated end time is the "
+              "precondition of a case's figures, not one of them: it is counted apart "
+              f"({n_reached} of {len(items)} cases reached it).", ""]
+    if quick:
+        lines += [f"These are the quick spacings, coarser than the cases' own. Of the {n_miss} misses, {n_quick} "
+                  "are met at the full spacing (the one `validate --full` runs the case at) in a run reported "
+                  "elsewhere: their rows say *quick spacing*. Where such a figure is known it stands beside the "
+                  "quick row, with its spacing and its source; it is not a figure of this record's runs.", ""]
+    lines += table + [""]
+
+    # the items
+    mark = {True: "yes", False: "**no**", None: ""}
+    for name, entry in items.items():
+        lines += [f"## {entry['title']}", ""]
+        runs = "; ".join(f"{run['label']}: {run['n_fluid']:,} fluid + {run['n_boundary']:,} boundary particles, "
+                         f"{run['steps']} steps, {run['wall_seconds']:.0f} s" for run in entry["runs"])
+        lines += [f"Runs: {runs}.", ""]
+        own = quick and entry.get("at_own_spacing")
+        lines += ["| quantity | isph_mpi | reference | target | met |" + (" at the full spacing |" if own else ""),
+                  "|---|---|---|---|---|" + ("---|" if own else "")]
+        for r in entry["rows"]:
+            f = _own_figure(entry, r) if own else None
+            if r.get("key") == REACHED:
+                verdict = "reached (precondition)" if r["ok"] else "**not reached** (precondition)"
+            elif r["ok"] is False and f and f["met"]:
+                verdict = "**no** (quick spacing)"
+            else:
+                verdict = mark[r["ok"]]
+            line = f"| {r['quantity']} | {r['model']} | {r['reference']} | {r['target']} | {verdict} |"
+            if own:
+                line += (f" {f['spacing']}: {f['value']}" + {True: "; met", False: "; missed", None: ""}[f["met"]]
+                         + " |") if f else " |"
+            lines.append(line)
+        lines.append("")
+        if own:
+            lines += [f"The column at the full spacing: figures of a run at that spacing, not of this record's runs; "
+                      f"source: {own['source']}.", ""]
+        for fig in entry["figures"]:
+            lines += [f"![{name} {Path(fig['file']).stem.removeprefix(name + '_')}]({fig['file']})", "",
+                      f"*{fig['caption']}*", ""]
+        if not entry["figures"]:
+            lines += [f"No plot: {entry['no_plot']}", ""]
+    for name, msg in record["failures"].items():
         lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
-    lines += ["## The targets", "", "Every band above, as the code holds it (`TARGETS` in `isph_mpi/validate.py`); "
-              "a figure with no band is reported only.", "", "| key | reference | band |", "|---|---|---|"]
-    lines += [f"| `{k}` | {t.reference} | {t.band or '(reported)'} |" for k, t in TARGETS.items()]
+    lines += ["## The targets", "", "Every band above, as the code holds it (`TARGETS` in "
+              "`isph_mpi/checks/validate.py`); a figure with no band is reported only.", "",
+              "| key | reference | band |", "|---|---|---|"]
+    lines += [f"| `{k}` | {t['reference']} | {t['band'] or '(reported)'} |" for k, t in record["targets"].items()]
     lines.append("")
-    report.write_text("\n".join(lines))
-    data = {"mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(), "wall_seconds": wall,
-            "items": {it.name: {"title": it.title, "rows": [r.as_dict() for r in it.rows]} for it in items},
-            "failures": dict(failures),
-            "targets": {k: {"reference": t.reference, "band": t.band} for k, t in TARGETS.items()}}
-    report.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
+    return "\n".join(lines)
+
+
+def render_main(p, args):
+    """``validate --render JSON [--report MD]``: the report rewritten from its record, no run."""
+    if args.quick or args.full or args.only:
+        p.error("--render rewrites a report from its JSON record and runs nothing: give it without "
+                "--quick, --full or --only")
+    source = Path(args.render)
+    try:
+        record = json.loads(source.read_text())
+    except OSError as e:
+        p.error(f"--render {source}: cannot be read ({e.strerror})")
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        p.error(f"--render {source}: not JSON ({e})")
+    if not isinstance(record, dict) or record.get("format") != RECORD_FORMAT:
+        p.error(f"--render {source}: not a validation record of format {RECORD_FORMAT} (as validate writes it)")
+    report = Path(args.report) if args.report else source.with_suffix(".md")
+    try:
+        text = render_report(record)
+    except (KeyError, TypeError, ValueError) as e:
+        p.error(f"--render {source}: the record lacks or mistypes {e}")
+    if report.is_dir():
+        p.error(f"--report {report}: is a folder; name a file")
+    try:
+        report.write_text(text)
+    except OSError as e:
+        p.error(f"--report {report}: cannot be written ({e.strerror})")
+    missing = [f["file"] for it in record["items"].values() for f in it["figures"]
+               if not (report.parent / f["file"]).is_file()]
+    print(f"[validate] wrote {report} from {source}"
+          + (f"; plots missing beside it: {', '.join(missing)}" if missing else ""))
+    return 0
 
 
 def main(argv):
@@ -521,11 +780,19 @@ def main(argv):
     g.add_argument("--quick", action="store_true", help="coarse spacings, about 8 minutes on 2 cores (default)")
     g.add_argument("--full", action="store_true", help="the spacings the README quotes (an hour or more)")
     p.add_argument("--out", default="output/validation", help="folder for the runs (default output/validation)")
-    p.add_argument("--report", default=str(ROOT / "docs" / "validation.md"),
-                   help="the report to write (default docs/validation.md; its PNGs go beside it)")
+    p.add_argument("--report", default=None,
+                   help="the report to write (default docs/validation.md, with --full docs/validation_full.md; "
+                        "its JSON record and its PNGs go beside it)")
     p.add_argument("--ranks", type=int, default=min(2, os.cpu_count() or 1), help="MPI ranks per run (default 2)")
     p.add_argument("--only", nargs="+", choices=sorted(ITEMS), help="run only these items")
+    p.add_argument("--render", metavar="JSON", default=None,
+                   help="run nothing: rewrite the report from this JSON record (e.g. docs/validation.json) into "
+                        "--report, by default the record's name with .md")
     args = p.parse_args(argv)
+    if args.render is not None:
+        return render_main(p, args)
+    if args.report is None:
+        args.report = str(ROOT / "docs" / ("validation_full.md" if args.full else "validation.md"))
     if int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1:
         p.error("validate starts mpirun itself: run it as 'python -m isph_mpi validate', not under mpirun")
     if not 1 <= args.ranks <= (os.cpu_count() or 1):
@@ -554,6 +821,6 @@ def main(argv):
             failures.append((name, str(e)))
             print(f"[validate] {name}: failed: {e}", flush=True)
     write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
-    n_no = sum(r.ok is False for it in items for r in it.rows)
+    n_no = sum(r.ok is False for it in items for r in it.rows)  # misses and ends not reached
     print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
     return 1 if failures or n_no else 0
