@@ -329,8 +329,9 @@ def plot(res, extra, path):
 
 def main():
     p = ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out")
-    p.add_argument("--data", default=str(BP04))
+    p.add_argument("out", help="the output folder of a run of runs/synolakis_bp04_breaking.toml")
+    p.add_argument("--data", default=str(BP04),
+                   help="the folder of the BP04 laboratory data (default tests/data/nthmp_bp04_solitary_wave_simple_beach_lab)")
     p.add_argument("--json", default=None, help="the JSON to write (default OUTPUT_DIR/bp04.json)")
     p.add_argument("--png", default=None, help="the picture to write (default OUTPUT_DIR/bp04.png)")
     args = p.parse_args()

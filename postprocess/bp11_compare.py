@@ -160,9 +160,12 @@ def _report(res):
 
 def main():
     p = ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("out")
-    p.add_argument("--data", default=str(BP11))
-    p.add_argument("--t-end", type=float, default=2.0)
+    p.add_argument("out", help="the output folder of a run of runs/zhou_teng_2010_case_a.toml")
+    p.add_argument("--data", default=str(BP11),
+                   help="the folder of the measured records W080518_05B.dat and S0518_05B.dat (default the Case_A "
+                        "folder in tests/data)")
+    p.add_argument("--t-end", type=float, default=2.0, metavar="SECONDS",
+                   help="compare the gauges over 0 <= t <= SECONDS (default 2.0)")
     p.add_argument("--reference", default=None, help="a second output folder with gauges.csv, drawn and scored too")
     p.add_argument("--record-offset", type=float, default=RECORD_OFFSET_S, metavar="SECONDS",
                    help="compare the model at t with the gauge record at file time t - SECONDS (default "

@@ -77,8 +77,10 @@ def table(runs, t_end):
 def main():
     p = ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", help="output folders, coarsest first")
-    p.add_argument("--t-end", type=float, default=3.0)
-    p.add_argument("--json")
+    p.add_argument("--t-end", type=float, default=3.0, metavar="SECONDS",
+                   help="compare the gauge series over 0 <= t <= SECONDS (default 3.0)")
+    p.add_argument("--json", metavar="FILE",
+                   help="the JSON file to write (default convergence.json beside the finest run)")
     args = p.parse_args()
     for run in args.runs:
         run_folder(run, "gauges.csv")

@@ -40,8 +40,10 @@ def column(out):
 
 def main():
     ap = ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("out_dir")
-    ap.add_argument("--png", default=None)
+    ap.add_argument("out_dir", help="the output folder of a dam-break run (runs/dambreak.toml or "
+                                    "runs/dambreak_1x2m.toml)")
+    ap.add_argument("--png", default=None, metavar="FILE",
+                    help="the picture to write (default front.png in the output folder)")
     args = ap.parse_args()
     out = run_folder(args.out_dir, "summary.json", "particles.pvd", "case.toml")
     dx = load_summary(out)["spacing_m"]

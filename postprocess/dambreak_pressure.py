@@ -91,8 +91,10 @@ def experiment_of(case_name):
 
 def main():
     ap = ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("out_dir")
-    ap.add_argument("--png", default=None)
+    ap.add_argument("out_dir", help="the output folder of a run of runs/dambreak_buchner.toml or "
+                                    "runs/dambreak_lobovsky.toml")
+    ap.add_argument("--png", default=None, metavar="FILE",
+                    help="the picture to write (default pressure.png in the output folder)")
     args = ap.parse_args()
     out = run_folder(args.out_dir, "summary.json", "case.toml", "pressure.csv")
     summary = load_summary(out)

@@ -16,7 +16,7 @@ from isph_mpi.checks.analysis import read_series as read_csv
 
 
 def main():
-    p = ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("out", help="the output folder of a run of runs/heinrich1992*.toml")
     out = run_folder(p.parse_args().out, "gauges.csv", "slide.csv", "particles.pvd")
     names, g = read_csv(out / "gauges.csv")

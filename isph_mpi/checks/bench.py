@@ -39,12 +39,19 @@ def main(argv=None):
     ``argv`` the arguments after ``bench`` (default ``sys.argv[1:]``), PETSc options among them.
     Prints the figures on rank 0, writes the JSON file there and returns 0."""
     ours, petsc_args = split_petsc_options(list(sys.argv[1:] if argv is None else argv))
-    p = argparse.ArgumentParser(prog="python -m isph_mpi bench", description=__doc__.split("\n\n")[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000], help="target particle counts")
+    p = argparse.ArgumentParser(
+        prog="python -m isph_mpi bench",
+        description="Benchmark: the dam break at about 20k and 100k particles on the ranks this was started with, "
+                    "or with --case and --end-time the time to solution of any case. Any -ppe_... or other PETSc "
+                    "option is passed to PETSc.")
+    p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000],
+                   help="the particle counts to run the dam break at (default 20000 100000)")
     p.add_argument("--steps", type=int, default=40, help="timed steps per size")
     p.add_argument("--warmup", type=int, default=5, help="untimed steps before timing")
-    p.add_argument("--json", help="output JSON file")
-    p.add_argument("--case", default=str(Path(__file__).resolve().parent.parent / "runs" / "dambreak.toml"),
+    p.add_argument("--json", metavar="FILE",
+                   help="the JSON file to write (default bench_results/bench_<ranks>ranks.json, with --end-time "
+                        "bench_results/time_<case>_<dx in mm>mm_<ranks>ranks.json)")
+    p.add_argument("--case", default=str(Path(__file__).resolve().parents[2] / "runs" / "dambreak.toml"),
                    help="the case (default runs/dambreak.toml)")
     p.add_argument("--end-time", type=float, help="time to solution: run --case to this time (s)")
     p.add_argument("--spacing", type=float, help="with --end-time: override particles.spacing_m (m)")

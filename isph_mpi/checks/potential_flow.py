@@ -269,14 +269,21 @@ def main(argv=None):
     the reference cannot be set up for it (:func:`from_case`)."""
     from ..model.case import CaseError, load_case
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("case")
+    p = argparse.ArgumentParser(
+        prog="python -m isph_mpi.potential_flow",
+        description="Linear potential-flow reference for a thin rigid slide on an incline: an independent check of "
+                    "the ISPH solution, from the case file and the slide's kinematics only. Writes DIR/gauges.csv "
+                    "in the format of an ISPH run and DIR/potential_flow.json.")
+    p.add_argument("case", help="case file (TOML) of a thin prescribed slide, e.g. runs/zhou_teng_2010_case_a.toml")
     p.add_argument("--out", default=None, help="output folder (default output/<case name>_potential_flow)")
-    p.add_argument("--bottom", choices=("moving", "fixed"), default="moving")
-    p.add_argument("--end-time", type=float, default=None)
+    p.add_argument("--bottom", choices=("moving", "fixed"), default="moving",
+                   help="build the mesh on the moving bottom at every stage (moving, the default) or apply the "
+                        "slide's flux on the bare incline (fixed: the fully linear problem)")
+    p.add_argument("--end-time", type=float, default=None, help="the end time in s (default the case's time.end_s)")
     p.add_argument("--dx", type=float, default=0.005, help="column spacing (m), default 5 mm")
-    p.add_argument("--layers", type=int, default=16)
-    p.add_argument("--dt", type=float, default=0.001)
+    p.add_argument("--layers", type=int, default=16,
+                   help="the mesh's layers from the bottom to the still surface (default 16)")
+    p.add_argument("--dt", type=float, default=0.001, help="the RK4 time step in s (default 0.001)")
     args = p.parse_args(argv)
     try:
         case = load_case(args.case)

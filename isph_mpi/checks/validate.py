@@ -774,7 +774,10 @@ def main(argv):
     :data:`TARGETS` and writes the report with its JSON record and figures (``--render``: the
     report from a record, :func:`render_main`). Returns the exit status: 0 when every target is
     met and every item ran, 1 otherwise."""
-    p = OneLineParser(prog="python -m isph_mpi validate", description=__doc__.split("\n\n")[0])
+    p = OneLineParser(prog="python -m isph_mpi validate",
+                      description="Run the validation cases, score each against its experiment or reference, and "
+                                  "write the report (docs/validation.md and docs/validation.json, the pictures in "
+                                  "docs/validation/). It starts mpirun itself: do not run it under mpirun.")
     p.label = "isph_mpi validate"
     g = p.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="coarse spacings, about 8 minutes on 2 cores (default)")
