@@ -1,4 +1,6 @@
-"""Command line: ``python -m isph_mpi CASE.toml [options] [PETSc options]``, ``check`` and ``bench``.
+"""Command line: ``python -m isph_mpi CASE.toml [options] [PETSc options]``, ``check`` and ``bench``;
+``validate``, ``plot``, ``keys`` (the case-file reference) and ``--version`` are answered before
+MPI is started.
 
 Under ``mpirun -n N`` every rank parses the same arguments and validates the same case file, so
 a bad case ends all ranks with exit status 2 and one message (from rank 0). Before anything is
@@ -10,6 +12,7 @@ all ranks with exit status 3. Any other exception aborts the whole MPI job (the 
 """
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import os
@@ -41,7 +44,9 @@ def _run_parser(rank=0):
         description="Run an ISPH case. Any -ppe_... or other PETSc option (e.g. -ppe_ksp_type gmres "
                     "-ppe_pc_type ilu -ppe_ksp_monitor -log_view) is passed to PETSc.",
         epilog="Other commands: 'python -m isph_mpi check CASE.toml [--plot FILE.png]', 'python -m isph_mpi bench', "
-               "'python -m isph_mpi validate [--quick|--full]'.")
+               "'python -m isph_mpi validate [--quick|--full]', 'python -m isph_mpi plot OUT', "
+               "'python -m isph_mpi keys [--out FILE]' (the case-file reference); each has its own --help.")
+    p.add_argument("--version", action=_VersionAction, help="print the version and the git hash of the code, and exit")
     p.add_argument("case", help="case file (TOML), e.g. runs/dambreak.toml")
     p.add_argument("--out", help="output folder (default output/<case name>)")
     p.add_argument("--end-time", type=float, help="override time.end_s (s)")
@@ -64,6 +69,13 @@ def _run_parser(rank=0):
 
 
 def _fail(rank, code, message):
+    """End every rank with ``message`` (one line, from rank 0) and exit status ``code``. Once
+    PETSc is initialised, ``-options_left false`` is set first, so that PETSc's finalisation adds
+    no "options you set that were not used" list to the one line when the refusal came before a
+    solver read the options."""
+    petsc = sys.modules.get("petsc4py.PETSc")
+    if petsc is not None and petsc.Sys.isInitialized():
+        petsc.Options().setValue("options_left", "false")
     fail("isph_mpi", message, code, rank)
 
 
@@ -83,7 +95,70 @@ def _setup_logging(rank, quiet, log_file=None):
     return logger
 
 
+def version_string():
+    """``isph_mpi 0.2.0 (git abc1234)``: the package version and the checkout's short git hash
+    (``-dirty`` when tracked files differ from it, ``unknown`` outside git)."""
+    from . import __version__
+    from .host import git_hash
+
+    h = git_hash()
+    short = h if h == "unknown" else h[:7] + ("-dirty" if h.endswith("-dirty") else "")
+    return f"isph_mpi {__version__} (git {short})"
+
+
+def _version():
+    print(version_string())
+    return 0
+
+
+class _VersionAction(argparse.Action):
+    """``--version`` among other arguments (alone, :func:`main` answers it before MPI starts)."""
+
+    def __init__(self, option_strings, dest, help=None):
+        super().__init__(option_strings, dest, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if parser.rank == 0:
+            print(version_string())
+        parser.exit()
+
+
+def _keys(argv):
+    """``keys [--out FILE]``: the case-file reference (:mod:`isph_mpi.model.reference`) to stdout
+    or to FILE."""
+    p = OneLineParser(prog="python -m isph_mpi keys",
+                      description="Write the case-file reference: every key of a case file with its section, type, "
+                                  "unit, default, allowed values and meaning, and an example per section, from the "
+                                  "schema in isph_mpi/model/case.py. docs/case_reference.md is its output.")
+    p.add_argument("--out", metavar="FILE",
+                   help="write the reference to this Markdown file (e.g. docs/case_reference.md) instead of printing "
+                        "it")
+    args = p.parse_args(argv)
+    from .model.reference import case_reference
+
+    text = case_reference()
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.out)
+    if out.is_dir():
+        _fail(0, EXIT_BAD_INPUT, f"--out: {out} is a folder; give a file name, e.g. --out {out / 'case_reference.md'}")
+    part = out.with_name(f".{out.name}.part{os.getpid()}")
+    try:
+        part.write_text(text, encoding="utf-8")
+        part.replace(out)  # a file that is there stays whole until the new one is complete
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        _fail(0, EXIT_BAD_INPUT, f"--out: cannot write {out} ({exc.strerror}); give a file in a folder you can write")
+    print(f"wrote {out}")
+    return 0
+
+
 def main(argv=None):
+    """The command line: ``python -m isph_mpi CASE.toml [options] [PETSc options]`` runs a case;
+    ``check``, ``bench``, ``validate``, ``plot`` and ``keys`` are sub-commands and ``--version``
+    prints the version. ``argv`` defaults to ``sys.argv[1:]``; returns the exit status (bad input
+    exits with status 2, a run that went unstable with 3)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "validate":
         # a serial driver that starts mpirun itself: it must not initialise MPI
@@ -95,7 +170,12 @@ def main(argv=None):
         from .io.run_plots import main as plot_main
 
         return plot_main(argv[1:])
+    if argv and argv[0] in ("--version", "keys"):
+        # a version string and a document from the schema: neither needs MPI
+        return _version() if argv[0] == "--version" else _keys(argv[1:])
     from mpi4py import MPI
+
+    from .model.case import CaseError
 
     comm = MPI.COMM_WORLD
     rank = comm.Get_rank()
@@ -109,6 +189,8 @@ def main(argv=None):
         return _run(argv, comm, rank)
     except SystemExit:
         raise
+    except CaseError as exc:  # bench's case file (run and check answer their own in _load)
+        _fail(rank, EXIT_BAD_INPUT, str(exc))
     except BaseException:
         import traceback
 
@@ -132,10 +214,12 @@ def _load(case_path, rank, spacing=None, end_time=None, realisation=None):
 
 
 def _check(argv, comm, rank):
-    p = OneLineParser(prog="python -m isph_mpi check", description="Validate a case file and print its particle counts.")
+    p = OneLineParser(prog="python -m isph_mpi check",
+                      description="Validate a case file without running it and print its particle counts and the "
+                                  "memory a run needs.")
     p.rank = rank
-    p.add_argument("case")
-    p.add_argument("--spacing", type=float)
+    p.add_argument("case", help="case file (TOML), e.g. runs/heinrich1992.toml")
+    p.add_argument("--spacing", type=float, help="override particles.spacing_m (m)")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw the initial particles, walls, slides, gauges and probes to this PNG")
     _memory_option(p)

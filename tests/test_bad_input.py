@@ -348,3 +348,89 @@ def test_particle_estimate_matches_the_lattice():
         n_fluid, n_boundary = estimate_particles(case)
         assert n_fluid == pytest.approx(int((kind == FLUID).sum()), rel=0.01), path.name
         assert n_boundary == pytest.approx(int((kind != FLUID).sum()), rel=0.1), path.name
+
+
+# geometry from files: (id, case text, {file name: content}, what the line must name besides the key)
+WALL_INLINE = "points_m = [[0.0, 3.0], [0.0, 0.268], [1.0, 0.0], [2.0, -1.0], [7.0, -1.0], [7.0, 3.0]]"
+FLUME = "x,y\n0,3\n0,0.268\n1,0\n2,-1\n7,-1\n7,3\n"
+FROM_FILE = _slide_edit(WALL_INLINE, 'points_file = "flume.csv"')
+OUTLINE = POLYGON_WEDGE.replace("polygon_m = [[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]",
+                                'polygon_file = "wedge.csv"', 1)
+assert "polygon_file" in OUTLINE
+GEOMETRY_FILES = [
+    ("points_file_missing", FROM_FILE, {}, ["walls[0].points_file", "flume.csv", "not found"]),
+    ("points_file_is_a_folder", _slide_edit(WALL_INLINE, 'points_file = "."'), {}, ["walls[0].points_file", "is a folder"]),
+    ("points_file_not_text", FROM_FILE, {"flume.csv": b"\x89PNG\r\n\x1a\n\x00\xff"},
+     ["walls[0].points_file", "flume.csv", "not a table of numbers"]),
+    ("points_file_not_numeric", FROM_FILE, {"flume.csv": FLUME.replace("1,0\n", "1,zero\n")},
+     ["walls[0].points_file", "flume.csv line 4", "not a row of numbers"]),
+    ("points_file_one_point", FROM_FILE, {"flume.csv": "x,y\n0,3\n"}, ["walls[0].points_file", "1 point, fewer than 2"]),
+    ("points_file_empty", FROM_FILE, {"flume.csv": "# nothing yet\n"}, ["walls[0].points_file", "0 points"]),
+    ("points_file_nan", FROM_FILE, {"flume.csv": FLUME.replace("2,-1\n", "2,nan\n")},
+     ["walls[0].points_file", "flume.csv line 5", "nan is not a finite number"]),
+    ("points_file_three_columns", FROM_FILE, {"flume.csv": FLUME.replace("2,-1\n", "2,-1,0\n")},
+     ["walls[0].points_file", "line 5 has 3 columns"]),
+    ("points_file_repeated_point", FROM_FILE, {"flume.csv": FLUME.replace("2,-1\n", "2,-1\n2,-1\n")},
+     ["walls[0].points_file", "line 6 repeats line 5"]),
+    ("points_file_crosses_itself", FROM_FILE, {"flume.csv": FLUME + "-0.1,-0.5\n"},
+     ["walls[0].points_file", "flume.csv", "crosses itself", "line 3 to line 4", "line 7 to line 8"]),
+    ("points_m_and_points_file", _slide_edit(WALL_INLINE, WALL_INLINE + '\npoints_file = "flume.csv"'),
+     {"flume.csv": FLUME}, ["walls[0].points_file", "conflicts with points_m"]),
+    ("wall_without_points", _slide_edit(WALL_INLINE, ""), {}, ["walls[0].points_m", "missing required key", "points_file"]),
+    ("polygon_file_missing", OUTLINE, {}, ["slides[0] (wedge).polygon_file", "wedge.csv", "not found"]),
+    ("polygon_file_two_points", OUTLINE, {"wedge.csv": "1.01 -0.01\n1.51 -0.01\n"},
+     ["slides[0] (wedge).polygon_file", "2 points, fewer than 3"]),
+    ("polygon_file_nan", OUTLINE, {"wedge.csv": "1.01 -0.01\n1.51 NaN\n1.51 -0.51\n"},
+     ["polygon_file", "wedge.csv line 2", "NaN is not a finite number"]),
+    ("polygon_file_crosses_itself", OUTLINE, {"wedge.csv": "1.01 -0.01\n1.51 -0.51\n1.51 -0.01\n1.3 -0.6\n"},
+     ["polygon_file", "wedge.csv", "the outline crosses itself", "line 1 to line 2", "line 3 to line 4"]),
+    ("polygon_m_and_polygon_file", OUTLINE.replace('polygon_file = "wedge.csv"', 'polygon_file = "wedge.csv"\n'
+                                                   'polygon_m = [[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]'),
+     {"wedge.csv": "1.01 -0.01\n1.51 -0.01\n1.51 -0.51\n"}, ["polygon_file", "conflicts with polygon_m"]),
+    ("polygon_file_with_a_shape", _slide_edit("length_m = 0.5", 'length_m = 0.5\npolygon_file = "wedge.csv"'), {},
+     ['polygon_file: not a parameter of shape = "wedge"']),
+    ("polygon_m_crosses_itself",
+     POLYGON_WEDGE.replace("[[1.01, -0.01], [1.51, -0.01], [1.51, -0.51]]", "[[1.01, -0.01], [1.51, -0.51], [1.51, -0.01], "
+                                                                          "[1.3, -0.6]]", 1),
+     {}, ["slides[0] (wedge).polygon_m", "crosses itself", "point 0 to point 1"]),
+]
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("text,files,names", [g[1:] for g in GEOMETRY_FILES], ids=[g[0] for g in GEOMETRY_FILES])
+def test_bad_geometry_file_refused(tmp_path, text, files, names):
+    """One line naming the key, the file and the line where there is one; exit 2; nothing written."""
+    for name, content in files.items():
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
+    case = tmp_path / "bad.toml"
+    case.write_text(text)
+    out = tmp_path / "out"
+    r = run_isph([case, "--out", out], cwd=tmp_path, timeout=120)
+    _refused(r, names[0])
+    for name in names[1:]:
+        assert name in r.stderr, r.stderr
+    assert not out.exists()
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("ranks", [1, 2])
+def test_refusal_after_petsc_options_is_one_line(tmp_path, ranks):
+    """A refusal once PETSc has its options (--out naming a file, with PETSc options that no solver
+    read) is the one line: no "WARNING! There are options you set that were not used!" after it."""
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("earlier results")
+    r = run_isph([ROOT / "runs" / "dambreak.toml", "--out", blocker, "-ppe_ksp_type", "gmres", "-ppe_ksp_monitor",
+                  "--quiet"], ranks=ranks, cwd=tmp_path, timeout=120)
+    _refused(r, "--out")
+    assert r.stderr.count("\n") == 1 and r.stdout == "", r.stderr + r.stdout
+    assert blocker.read_text() == "earlier results"
+
+
+@pytest.mark.serial
+def test_bench_refuses_a_bad_case(tmp_path):
+    """bench's --case is checked as the run's is: one line, no traceback."""
+    path = tmp_path / "bad.toml"
+    path.write_text(_edit("cfl = 0.2", "cfl = 2.0"))
+    r = run_isph(["bench", "--case", path, "--end-time", "0.01", "-ppe_ksp_type", "cg"], cwd=tmp_path, timeout=120)
+    _refused(r, "time.cfl")
+    assert r.stderr.count("\n") == 1, r.stderr

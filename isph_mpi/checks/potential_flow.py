@@ -272,8 +272,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(
         prog="python -m isph_mpi.potential_flow",
         description="Linear potential-flow reference for a thin rigid slide on an incline: an independent check of "
-                    "the ISPH solution, from the case file and the slide's kinematics only. Writes DIR/gauges.csv "
-                    "in the format of an ISPH run and DIR/potential_flow.json.")
+                    "the ISPH solution, from the case file and the slide's kinematics only. Writes OUT/gauges.csv "
+                    "in the format of an ISPH run and OUT/potential_flow.json.")
     p.add_argument("case", help="case file (TOML) of a thin prescribed slide, e.g. runs/zhou_teng_2010_case_a.toml")
     p.add_argument("--out", default=None, help="output folder (default output/<case name>_potential_flow)")
     p.add_argument("--bottom", choices=("moving", "fixed"), default="moving",
