@@ -40,7 +40,8 @@ def test_points_file_builds_the_walls_of_the_inline_points(tmp_path):
         case = _write(tmp_path, f"case_{name.replace('/', '_')}.toml", HEINRICH.replace(WALL, f'points_file = "{name}"'))
         from_file = load_case(case)
         assert from_file.walls == inline.walls
-        same = dataclasses.replace(from_file, text=inline.text, path=inline.path)
+        assert from_file.files == ((name, tmp_path / name),)
+        same = dataclasses.replace(from_file, text=inline.text, path=inline.path, files=())
         assert same == inline
 
 
@@ -71,6 +72,7 @@ def test_polygon_file_builds_the_slide_of_the_inline_polygon(tmp_path):
     case = _write(tmp_path, "b.toml", HEINRICH.replace(WEDGE, 'polygon_file = "wedge.txt"\ndirection = [1.0, -1.0]\n'))
     from_file = load_case(case)
     assert from_file.slides[0].outline_key == "polygon_file"
+    assert from_file.files == (("wedge.txt", tmp_path / "wedge.txt"),) and inline.files == ()
     assert dataclasses.replace(from_file.slides[0], outline_key="polygon_m") == inline.slides[0]
     # a closed outline (the first vertex again at the end) is the same outline
     _write(tmp_path, "closed.txt", "\n".join(f"{x},{y}" for x, y in WEDGE_POINTS + WEDGE_POINTS[:1]) + "\n")

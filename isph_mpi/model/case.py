@@ -156,6 +156,9 @@ class Case:
     slide_tangential_gradient: str = "slide"  # solver.slide_tangential_gradient (physics.ppe.neumann_dp)
     shifting_surface: str = "tangential"  # solver.shifting_surface (physics.shifting)
     realisation: int = 0  # --realisation (solver.realisation_offset): 0 is the lattice as built
+    #: the files the case names (points_file, polygon_file, table_file): (the name as the case gives
+    #: it, the path it was read from), for a copy of the case elsewhere to carry them along
+    files: tuple = ()
 
     @property
     def h_m(self) -> float:
@@ -1004,6 +1007,8 @@ def parse_case(text: str, path: Path | None = None) -> Case:
                             table, d["stop_deceleration_m_s2"], abs(area), d["density_kg_m3"] / rho_f,
                             d["table_interpolation"], d["fill"], d["acceleration_m_s2"], d["accelerate_until_s"],
                             d["stop_time_s"], d["shape"], outline_key))
+    files = [(tab[key], _beside(tab[key], path)) for tab in [*raw.get("walls", []), *raw.get("slides", [])]
+             for key in ("points_file", "polygon_file", "table_file") if tab.get(key)]
     wave = _initial_wave(raw["initial_wave"], water) if "initial_wave" in raw else None
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
@@ -1068,6 +1073,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         slides=tuple(slides), runup_beach_m=beach, initial_wave=wave,
         checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
         checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
+        files=tuple(files),
     )
     _check_geometry(case)
     return case
