@@ -2,12 +2,18 @@
 (isph_mpi.physics.shifting) on hand-built particles."""
 import numpy as np
 
+from isph_mpi.physics.bundles import Pairs, Particles
 from isph_mpi.physics.collision import collision_velocity_change
 from isph_mpi.physics.neighbours import build_neighbour_lists
-from isph_mpi.physics.shifting import shifting_displacement
+from isph_mpi.physics.shifting import Shifting, shifting_displacement
 
 DX = 0.01
 RC = 0.85 * DX
+
+
+def _pairs(ptr, idx, n):
+    """The lists as pairs (these passes read no kernel values)."""
+    return Pairs(ptr, idx, n, np.zeros(len(idx)), np.zeros(len(idx)))
 
 
 def _collide(x, v, kind, normal=None, e=0.2):
@@ -17,7 +23,7 @@ def _collide(x, v, kind, normal=None, e=0.2):
     n = len(x)
     ptr, idx = build_neighbour_lists(x, n, n, 2.6 * DX)
     m = np.ones(n)
-    return collision_velocity_change(x, v, m, kind, normal, ptr, idx, n, RC, e)
+    return collision_velocity_change(Particles(x, v, m, m, kind, normal), _pairs(ptr, idx, n), RC, e)
 
 
 def test_head_on_pair_keeps_momentum_and_separates_at_e_times_its_approach():
@@ -79,8 +85,9 @@ def test_shifting_never_moves_fluid_towards_a_near_wall():
     grad_c = np.array([[-10.0, 10.0], [-10.0, 10.0]])  # dr = -D grad C: down (into the floor) and +x
     v = np.array([[1.0, 0.0], [1.0, 0.0]])
     h, dt = 1.3 * DX, 1e-3
-    dr = shifting_displacement(grad_c, v, kind, np.zeros(n, bool), np.zeros((n, 2)), n, h, DX, dt, 2.0, 1.0,
-                               x, wall_normal, ptr, idx, True)
+    pr = Particles(x, np.zeros_like(x), np.ones(n_all), np.ones(n_all), kind, wall_normal)
+    dr = shifting_displacement(pr, _pairs(ptr, idx, n), grad_c, v, np.zeros(n, bool), np.zeros((n, 2)), h, DX, dt,
+                               Shifting(2.0, 1.0, True))
     d = 2.0 * h * 1.0 * dt * 10.0
     np.testing.assert_allclose(dr[0], [d, 0.0], rtol=1e-12)  # the part into the floor removed
     np.testing.assert_allclose(dr[1], [d, -d], rtol=1e-12)  # at the lattice's rest distance: all of it
@@ -100,7 +107,8 @@ def test_shifting_at_the_surface_tangential_or_none():
     h, dt = 1.3 * DX, 1e-3
     d = 2.0 * h * 1.0 * dt * 10.0
     for surface, expected in ((True, [d, 0.0]), (False, [0.0, 0.0])):
-        dr = shifting_displacement(grad_c, v, kind, near, normal, 2, h, DX, dt, 2.0, 1.0, x, np.zeros_like(x),
-                                   ptr, idx, surface)
+        pr = Particles(x, np.zeros_like(x), np.ones(2), np.ones(2), kind, np.zeros_like(x))
+        dr = shifting_displacement(pr, _pairs(ptr, idx, 2), grad_c, v, near, normal, h, DX, dt,
+                                   Shifting(2.0, 1.0, surface))
         np.testing.assert_allclose(dr[0], expected, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(dr[1], [d, d], rtol=1e-12)

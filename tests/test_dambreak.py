@@ -116,4 +116,4 @@ def test_peer_case_front_at_a_quarter_second():
     x_front = comm.allreduce(float(xf.max()) if len(xf) else -np.inf, op=MPI.MAX) + 0.5 * sim.dx
     print(f"front at 0.25 s: {x_front:.4f} m")
     assert abs(x_front / 1.63 - 1) < 0.02
-    assert comm.allreduce(sim.wall_crossings) == 0
+    assert comm.allreduce(sim.counters.wall_crossings) == 0

@@ -67,7 +67,7 @@ def test_wedge_accelerates_and_stops_on_the_floor(wedge_run):
 
 
 def test_hardly_any_fluid_inside_wedge_or_walls(wedge_run):
-    """The detector (Simulation.wall_crossings, fluid behind a wall line or inside the wedge at
+    """The detector (Simulation.counters.wall_crossings, fluid behind a wall line or inside the wedge at
     the end of a step) with no push-out valve: measured 1.3e-4 (1 rank) to 1.4e-4 (2 ranks) of
     the fluid particle-steps at 2 cm (the target is 1e-5, not met), and at no
     step more than 4 particles more than dx/4 past a wall line or inside the wedge.
@@ -77,7 +77,7 @@ def test_hardly_any_fluid_inside_wedge_or_walls(wedge_run):
     and where its top meets the slope), where the face layers of slide particles do not reach; the
     rest are the run-down film at the beach's water line after 2.7 s."""
     sim, _, inside = wedge_run
-    crossings = sim.comm.allreduce(sim.wall_crossings)
+    crossings = sim.comm.allreduce(sim.counters.wall_crossings)
     n_fluid = sim.global_counts()[0]
     frac = crossings / (n_fluid * sim.step_count)
     print(f"wall crossings {crossings} = {frac:.2e} of the fluid particle-steps; at most {inside.max()} at once")

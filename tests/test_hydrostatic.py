@@ -65,8 +65,8 @@ def test_conservation(tank):
     print(f"fluid volume change {100 * change:+.4f} %")
     assert abs(change) < 1e-3
     # what the valves and the clamp would act on: nothing in still water (2 ranks: all zero)
-    counts = [sim.comm.allreduce(k) for k in (sim.clamped, sim.wall_crossings, sim.fast_steps, sim.speed_limited,
-                                              sim.pushed_out)]
+    c = sim.counters
+    counts = [sim.comm.allreduce(k) for k in (c.clamped, c.wall_crossings, c.fast_steps, c.speed_limited, c.pushed_out)]
     assert counts == [0, 0, 0, 0, 0], counts
 
 

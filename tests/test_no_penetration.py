@@ -1,6 +1,7 @@
 """The kinematic wall condition (isph_mpi.physics.no_penetration) on hand-built particles."""
 import numpy as np
 
+from isph_mpi.physics.bundles import Pairs, Particles
 from isph_mpi.physics.neighbours import build_neighbour_lists
 from isph_mpi.physics.no_penetration import remove_wall_approach
 
@@ -18,8 +19,9 @@ def _run(fluid_x, fluid_v, fluid_x_old, wall_v=(0.0, 0.0)):
     normal[n:, 1] = 1.0
     ptr, idx = build_neighbour_lists(x_all, n, len(x_all), 2.6 * DX)
     x_new, v_new = x_all[:n].copy(), v_all[:n].copy()
-    count = remove_wall_approach(np.asarray(fluid_x_old, float), x_new, v_new, x_all, v_all, kind, normal, ptr,
-                                 idx, n, DX, DT)
+    particles = Particles(x_all, v_all, np.ones(len(x_all)), np.ones(len(x_all)), kind, normal)
+    pairs = Pairs(ptr, idx, n, np.zeros(len(idx)), np.zeros(len(idx)))
+    count = remove_wall_approach(np.asarray(fluid_x_old, float), x_new, v_new, particles, pairs, DX, DT)
     return count, x_new, v_new
 
 

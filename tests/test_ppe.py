@@ -4,6 +4,7 @@ import pytest
 from mpi4py import MPI
 
 from isph_mpi.parallel.decomposition import Halo, balanced_cuts, owner_of
+from isph_mpi.physics.bundles import Pairs, Particles, PPEInputs, WallResponse
 from isph_mpi.physics.kernels import CUBIC_SPLINE, dw, lattice_kernel_sum
 from isph_mpi.physics.neighbours import build_pairs
 from isph_mpi.physics.ppe import assemble_ppe
@@ -17,11 +18,11 @@ def _assemble_all(x, kind, fs, p_surf, neg_src, h, m, grad_p_lag=None, u_star=No
     g_minus_a = np.tile([0.0, -9.81], (n, 1))
     col = np.full(n, -1, dtype=np.int64)
     col[kind == 0] = np.arange(int(np.sum(kind == 0)))
-    rows, rhs = assemble_ppe(x, np.full(n, m), np.full(n, RHO0), kind, fs, col, p_surf,
-                             neg_src, g_minus_a, np.zeros((n, 2)) if u_star is None else u_star,
-                             np.zeros((n, 2)) if normal is None else normal, dt,
-                             np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), ptr, idx, n,
-                             pf, h, RHO0, np.zeros(n), np.zeros(n, np.int8), 0)
+    particles = Particles(x, np.zeros((n, 2)) if u_star is None else u_star, np.full(n, m), np.full(n, RHO0), kind,
+                          np.zeros((n, 2)) if normal is None else normal)
+    resp = WallResponse(g_minus_a, np.zeros(n), np.zeros(n, np.int8), RHO0, dt)
+    inputs = PPEInputs(fs, col, p_surf, neg_src, np.zeros((n, 2)) if grad_p_lag is None else grad_p_lag, np.ones(n), 0)
+    rows, rhs = assemble_ppe(particles, Pairs(ptr, idx, n, np.zeros(len(idx)), pf), resp, inputs, h)
     di, dj, da, oi, oj, oa = rows
     assert len(oj) == 0 and np.all(oi == 0)  # one rank: every column is this rank's own
     return di, dj, da, rhs
@@ -112,10 +113,11 @@ def test_manufactured_solution_distributed(comm):
     m = RHO0 / lattice_kernel_sum(dx, h, CUBIC_SPLINE)
     neg_src = np.full(n, -4.0 * p0 / RHO0)  # -div(grad p / rho0)
     z = np.zeros((n_all, 2))
-    rows, rhs = assemble_ppe(
-        x_all, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), np.concatenate([fs, hfs]),
-        np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]), neg_src, z, z, z, 1e-3, z[:n],
-        np.ones(n), ptr, idx, n, pf, h, RHO0, np.zeros(n_all), np.zeros(n_all, np.int8), row_start)
+    particles = Particles(x_all, z, np.full(n_all, m), np.full(n_all, RHO0), np.zeros(n_all, np.int8), z)
+    resp = WallResponse(z, np.zeros(n_all), np.zeros(n_all, np.int8), RHO0, 1e-3)
+    inputs = PPEInputs(np.concatenate([fs, hfs]), np.concatenate([col, hcol]), np.concatenate([exact[mine], hex_]),
+                       neg_src, z[:n].copy(), np.ones(n), row_start)
+    rows, rhs = assemble_ppe(particles, Pairs(ptr, idx, n, np.zeros(len(idx)), pf), resp, inputs, h)
     solver = PPESolver(comm, {"ksp_rtol": 1e-12, "ksp_atol": 1e-12})
     p, its, reason = solver.solve(n, rows, rhs, np.zeros(n))
     assert reason > 0
@@ -170,8 +172,9 @@ def test_own_tangent_gradient_keeps_the_normal_part_and_takes_the_fluids_tangent
     x_ij = np.array([0.004, 0.007])
     for g_fluid, differ in ((g0, False), (f, True)):
         gma = np.array([g_fluid, g0])
-        own = neumann_dp(0, 1, x_ij[0], x_ij[1], u, gma, normal, RHO0, 1e-3, np.zeros(2), np.array([0, 1], np.int8))
-        default = neumann_dp(0, 1, x_ij[0], x_ij[1], u, np.array([g0, g0]), normal, RHO0, 1e-3, np.zeros(2),
-                             np.zeros(2, np.int8))
+        pr = Particles(np.zeros((2, 2)), u, np.ones(2), np.ones(2), np.array([0, 2], np.int8), normal)
+        own = neumann_dp(0, 1, x_ij[0], x_ij[1], pr, WallResponse(gma, np.zeros(2), np.array([0, 1], np.int8), RHO0, 1e-3))
+        default = neumann_dp(0, 1, x_ij[0], x_ij[1], pr,
+                             WallResponse(np.array([g0, g0]), np.zeros(2), np.zeros(2, np.int8), RHO0, 1e-3))
         expected = default + (RHO0 * np.dot((f - g0) - np.dot(f - g0, n) * n, x_ij) if differ else 0.0)
         assert own == pytest.approx(expected, rel=1e-12, abs=1e-9)

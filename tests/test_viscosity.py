@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from isph_mpi.physics.bundles import Pairs, Particles
 from isph_mpi.physics.kernels import CUBIC_SPLINE, lattice_kernel_sum
 from isph_mpi.physics.neighbours import build_pairs
 from isph_mpi.physics.pressure_gradient import velocity_gradient
@@ -29,10 +30,18 @@ def _pf(x, ptr, idx):
     return pf
 
 
+def _pairs(x, ptr, idx):
+    return Pairs(ptr, idx, len(x), np.zeros(len(idx)), _pf(x, ptr, idx))
+
+
+def _particles(x, v, m, rho, kind):
+    return Particles(x, v, m, rho, kind, np.zeros_like(x))
+
+
 def _eddy(x, v, m, kind, ptr, idx, length):
     n = len(x)
-    grad_u = velocity_gradient(x, v, m, np.full(n, RHO0), np.broadcast_to(np.eye(2), (n, 2, 2)).copy(), ptr, idx, n,
-                               _pf(x, ptr, idx))
+    grad_u = velocity_gradient(_particles(x, v, m, np.full(n, RHO0), kind), np.broadcast_to(np.eye(2), (n, 2, 2)).copy(),
+                               _pairs(x, ptr, idx))
     return eddy_viscosity(grad_u, kind, length)
 
 
@@ -41,7 +50,7 @@ def test_laminar_operator_gives_nu_times_the_laplacian():
     v = np.stack([x[:, 1] ** 2, 0.5 * x[:, 0] ** 2], axis=1)  # lap u = (2, 1)
     rho = np.full(len(x), RHO0)
     nu = 1e-3
-    a = viscous_acceleration(x, v, m, rho, kind, ptr, idx, len(x), _pf(x, ptr, idx), H, nu, np.zeros(len(x)))
+    a = viscous_acceleration(_particles(x, v, m, rho, kind), _pairs(x, ptr, idx), H, nu, np.zeros(len(x)))
     assert a[i] == pytest.approx([2 * nu, nu], rel=0.03)
 
 
@@ -55,8 +64,8 @@ def test_eddy_viscosity_of_a_shear_flow_and_its_use_in_the_operator():
     # a uniform eddy viscosity adds to the laminar one, pair by pair
     q = np.stack([x[:, 1] ** 2, x[:, 0] * x[:, 1]], axis=1)
     rho = np.full(len(x), RHO0)
-    a1 = viscous_acceleration(x, q, m, rho, kind, ptr, idx, len(x), _pf(x, ptr, idx), H, 1e-6, np.full(len(x), 4e-6))
-    a2 = viscous_acceleration(x, q, m, rho, kind, ptr, idx, len(x), _pf(x, ptr, idx), H, 5e-6, np.zeros(len(x)))
+    a1 = viscous_acceleration(_particles(x, q, m, rho, kind), _pairs(x, ptr, idx), H, 1e-6, np.full(len(x), 4e-6))
+    a2 = viscous_acceleration(_particles(x, q, m, rho, kind), _pairs(x, ptr, idx), H, 5e-6, np.zeros(len(x)))
     assert np.allclose(a1, a2, rtol=1e-10, atol=1e-12 * np.max(np.abs(a2)))
     # at rest or in uniform translation there is no eddy viscosity
     still = _eddy(x, np.ones((len(x), 2)), m, kind, ptr, idx, length)

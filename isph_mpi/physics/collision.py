@@ -27,24 +27,27 @@ import numpy as np
 
 from .kernels import pair_offset
 from .neighbours import nearest_boundary
+from .kinds import FLUID
 
 
 @nb.njit(cache=True)
-def collision_velocity_change(x, v, m, kind, normal, nbr_ptr, nbr_idx, n_local, r_c, restitution):
+def collision_velocity_change(particles, pairs, r_c, restitution):
     """Return ``(dv (n_local, 2), n_changed)``: the velocity change (m/s) of the owned fluid
-    particles at positions ``x`` (n, 2, m) with velocities ``v`` (n, 2, m/s; owned + halo), and
-    how many changed. ``m`` (n,) masses, ``normal`` (n, 2) the boundary particles' unit normals
-    into the fluid, ``r_c`` the collision distance (m), ``restitution`` ``e``."""
+    particles and how many changed, from ``particles`` (owned + halo: positions, velocities,
+    masses, kinds and the boundary particles' unit normals into the fluid) and their ``pairs``;
+    ``r_c`` the collision distance (m), ``restitution`` ``e``."""
+    x, v, m, kind, normal = particles.x, particles.v, particles.m, particles.kind, particles.normal
+    nbr_ptr, nbr_idx, n_local = pairs.ptr, pairs.idx, pairs.n_local
     dv = np.zeros((n_local, 2))
     changed = 0
     rc2 = r_c * r_c
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         hit = False
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            if j == i or kind[j] != 0:
+            if j == i or kind[j] != FLUID:
                 continue
             ex, ey, r2 = pair_offset(x, j, x, i)
             if r2 >= rc2 or r2 == 0.0:

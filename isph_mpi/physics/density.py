@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 
 from .kernels import pair_offset
+from .kinds import FLUID
 
 
 # div r below which a fluid particle is a free-surface particle whatever the scan cone says: a
@@ -26,7 +27,7 @@ DIV_R_SURE = 1.2
 
 
 @nb.njit(cache=True)
-def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_threshold, transition, w_dx):
+def density_geometry(particles, pairs, rho0, fs_threshold, transition, w_dx):
     """Return ``rho_fluid, div_r, free_surface (int8), L (n,2,2), normal (n,2), weight (n,),
     div_u (n,), grad_u (n,2,2), grad_c (n,2)`` for the owned fluid particles (placeholders for
     boundary particles); ``rho_fluid`` is the part of the density sum over fluid neighbours (the
@@ -39,8 +40,9 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
     row towards the surface pressure (:func:`isph_mpi.physics.ppe.assemble_ppe`), so that a
     particle's pressure does not jump when it crosses the threshold. ``transition = 0``: none.
 
-    ``pw``, ``pf``: the pair kernels of the lists (:func:`isph_mpi.physics.neighbours.build_pairs`),
-    as in every pair loop here.
+    ``particles`` (:class:`~isph_mpi.physics.bundles.Particles`, owned + halo at r*) and ``pairs``
+    (:class:`~isph_mpi.physics.bundles.Pairs`: the lists with their kernel values and gradient
+    factors), as in every pair loop here.
 
     The same pass gives what the rest of the step needs of the velocity ``v`` (u* at r*) and of
     the arrangement, so that no other pass goes over the pairs again for them:
@@ -55,6 +57,8 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
       ``sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad_i W_ij`` (``w_dx = W(dx)``), for
       :func:`isph_mpi.physics.shifting.shifting_displacement`.
     """
+    x, v, m, kind = particles.x, particles.v, particles.m, particles.kind
+    nbr_ptr, nbr_idx, n_local, pw, pf = pairs.ptr, pairs.idx, pairs.n_local, pairs.w, pairs.f
     weight = np.ones(n_local)
     rho = np.empty(n_local)
     div_r = np.empty(n_local)
@@ -65,7 +69,7 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
     grad_u = np.zeros((n_local, 2, 2))
     grad_c = np.zeros((n_local, 2))
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             # a boundary particle: its row lists fluid neighbours only (build_pairs), and no
             # pass reads these values of it
             rho[i] = rho0
@@ -93,7 +97,7 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
-            if kind[j] == 0:
+            if kind[j] == FLUID:
                 s += m[j] * pw[k]
                 n_fluid += 1
             else:
@@ -104,7 +108,7 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
             d -= f * (x_ij * x_ij + y_ij * y_ij)
             u_ji = v[j, 0] - v[i, 0]
             w_ji = v[j, 1] - v[i, 1]
-            if kind[j] == 0:
+            if kind[j] == FLUID:
                 du_s += m[j] * pf[k] * (u_ji * x_ij + w_ji * y_ij)
             g00 += u_ji * f * x_ij
             g01 += u_ji * f * y_ij
@@ -147,11 +151,11 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
             normal[i, 0] = -gx / g
             normal[i, 1] = -gy / g
         wall_gap = n_bound > 0 and d >= DIV_R_SURE
-        if kind[i] == 0 and (n_fluid < 6 or (d < fs_threshold and not wall_gap)):
+        if kind[i] == FLUID and (n_fluid < 6 or (d < fs_threshold and not wall_gap)):
             # (spray: a particle with fewer than 5 fluid neighbours is free surface whatever
             # the walls around it say; its PPE row would otherwise have no diagonal)
             fs[i] = 1
-        elif kind[i] == 0 and d < 1.9 and g > 0.0:
+        elif kind[i] == FLUID and d < 1.9 and g > 0.0:
             # scan cone (after Marrone et al. 2010, Comput. Methods Appl. Mech. Eng. 199): a
             # particle with no neighbour within 30 deg of its outward normal borders a void,
             # e.g. at the water line on a wall, where wall particles above the water raise div r.
@@ -172,24 +176,26 @@ def density_geometry(x, v, m, kind, nbr_ptr, nbr_idx, n_local, pw, pf, rho0, fs_
                     break
             if empty:
                 fs[i] = 1
-        if kind[i] == 0 and fs[i] == 0 and n_bound == 0 and transition > 0.0 and d < fs_threshold + transition:
+        if kind[i] == FLUID and fs[i] == 0 and n_bound == 0 and transition > 0.0 and d < fs_threshold + transition:
             weight[i] = 0.5 * (1.0 - np.cos(np.pi * max(d - fs_threshold, 0.0) / transition))
     return rho, div_r, fs, L, normal, weight, div_u, grad_u, grad_c
 
 
 @nb.njit(cache=True)
-def density_split(m, kind, nbr_ptr, nbr_idx, n_local, pw):
+def density_split(particles, pairs):
     """Fluid and boundary parts of the density sum, ``(sum over fluid j, sum over wall/slide j)``,
     of the fluid particles (0 for boundary particles)."""
+    m, kind = particles.m, particles.kind
+    nbr_ptr, nbr_idx, n_local, pw = pairs.ptr, pairs.idx, pairs.n_local, pairs.w
     rho_f = np.zeros(n_local)
     rho_b = np.zeros(n_local)
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue  # 0 for boundary particles (their rows list fluid neighbours only)
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
             wij = m[j] * pw[k]
-            if kind[j] == 0:
+            if kind[j] == FLUID:
                 rho_f[i] += wij
             else:
                 rho_b[i] += wij
@@ -197,19 +203,20 @@ def density_split(m, kind, nbr_ptr, nbr_idx, n_local, pw):
 
 
 @nb.njit(cache=True)
-def near_free_surface(kind, fs, nbr_ptr, nbr_idx, n_local):
+def near_free_surface(kind, fs, pairs):
     """True for owned fluid particles that are free-surface particles or have one as a neighbour
     (the rows whose kernel reaches the surface: one-sided density relaxation in the PPE source,
     the pressure gradient's contact term, tangential-only shifting)."""
+    nbr_ptr, nbr_idx, n_local = pairs.ptr, pairs.idx, pairs.n_local
     out = np.zeros(n_local, dtype=np.bool_)
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         near = fs[i] == 1
         k = nbr_ptr[i]
         while not near and k < nbr_ptr[i + 1]:
             j = nbr_idx[k]
-            near = kind[j] == 0 and fs[j] == 1
+            near = kind[j] == FLUID and fs[j] == 1
             k += 1
         out[i] = near
     return out

@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 from .kernels import pair_offset, w
+from .kinds import FLUID
 from .neighbours import query_neighbour_lists
 
 
@@ -28,7 +29,7 @@ def _fluid_sums(points, x, values, kind, ptr, idx, h, kernel):
     for q in range(len(points)):
         for k in range(ptr[q], ptr[q + 1]):
             j = idx[k]
-            if kind[j] != 0:
+            if kind[j] != FLUID:
                 continue
             _, _, r2 = pair_offset(points, q, x, j)
             wj = w(np.sqrt(r2), h, kernel)
@@ -67,7 +68,7 @@ def wet_points(points, x, m, kind, n_all, h, kernel, rho0):
     ptr, idx = query_neighbour_lists(points, x, n_all, 2.0 * h)  # one list for both tests
     wet = _fluid_sums(points, x, volume, kind, ptr, idx, h, kernel)[1][:, 0] >= 0.5
     drop = np.zeros(n_all, dtype=np.bool_)
-    fl = np.flatnonzero(kind == 0)
+    fl = np.flatnonzero(kind == FLUID)
     drop[fl] = fluid_indicator(x[fl], x, m, kind, n_all, h, kernel, rho0) < 0.5
     if drop.any():
         wet |= _in_drop_square(points, x, np.sqrt(volume[:, 0]), drop, ptr, idx)

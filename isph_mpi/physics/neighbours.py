@@ -14,6 +14,7 @@ import numba as nb
 import numpy as np
 
 from .kernels import dw, w
+from .kinds import FLUID
 
 #: cells per search radius of the step's lists (build_pairs); other queries use 1 (below)
 CELLS_PER_RADIUS = 3
@@ -29,7 +30,7 @@ def _bin(x, n_all, cell_size, xmin, ymin, nx, ny, kind, fluid_only):
     count = np.zeros(nx * ny + 1, dtype=np.int64)
     cell = np.full(n_all, -1, dtype=np.int64)
     for i in range(n_all):
-        if fluid_only and kind[i] != 0:
+        if fluid_only and kind[i] != FLUID:
             continue
         c = min(int((x[i, 0] - xmin) / cell_size), nx - 1) * ny + min(int((x[i, 1] - ymin) / cell_size), ny - 1)
         cell[i] = c
@@ -108,7 +109,7 @@ def nearest_boundary(px, py, x, kind, nbr_ptr, nbr_idx, i, r_max):
     jb = -1
     for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
         j = nbr_idx[k]
-        if kind[j] == 0:
+        if kind[j] == FLUID:
             continue
         ex = px - x[j, 0]
         ey = py - x[j, 1]
@@ -175,14 +176,14 @@ def _query(points, x, n_all, radius, size_hint, cells_per_radius, kind):
             # column would read start[] beyond its end in _fill)
             ptr[q + 1] = k
             continue
-        st, od = (start_f, order_f) if len(kind) > 0 and kind[q] != 0 else (start, order)
+        st, od = (start_f, order_f) if len(kind) > 0 and kind[q] != FLUID else (start, order)
         most = 0  # the candidates in the block: room enough for this point's pairs
         for ix in range(x0, x1):
             most += st[ix * ny + y1] - st[ix * ny + y0]
         if k + most > cap:
             cap = max(cap + cap // 2, k + most)
             idx = _grown(idx, cap)
-        k = _fill(points, q, x, st, od, x0, x1, y0, y1, ny, radius * radius, idx, k)
+        k = _fill(points[q, 0], points[q, 1], x, st, od, (x0, x1, y0, y1), ny, radius * radius, idx, k)
         ptr[q + 1] = k
     if k < 0.9 * cap:  # trim: a view would keep the whole buffer alive
         return ptr, idx[:k].copy()
@@ -190,11 +191,12 @@ def _query(points, x, n_all, radius, size_hint, cells_per_radius, kind):
 
 
 @nb.njit(cache=True)
-def _fill(points, q, x, start, order, x0, x1, y0, y1, ny, r2max, idx, k):
-    """Append the neighbours of point ``q`` from cells ``[x0, x1) x [y0, y1)`` at ``k``
-    (the cells of one column are contiguous in ``order``; ``0 <= y0 < y1 <= ny``)."""
-    px = points[q, 0]  # read once: the stores to idx keep the compiler from hoisting it (13 % of the search)
-    py = points[q, 1]
+def _fill(px, py, x, start, order, block, ny, r2max, idx, k):
+    """Append the neighbours of the point ``(px, py)`` from the cells ``block = (x0, x1, y0, y1)``,
+    ``[x0, x1) x [y0, y1)``, at ``k`` (the cells of one column are contiguous in ``order``;
+    ``0 <= y0 < y1 <= ny``). The point comes as two numbers so that it is read once: the stores
+    to ``idx`` keep the compiler from hoisting a read of it (13 % of the search)."""
+    x0, x1, y0, y1 = block
     for ix in range(x0, x1):
         for s_ in range(start[ix * ny + y0], start[ix * ny + y1]):
             j = order[s_]

@@ -18,20 +18,23 @@ wall). Measurements: docs/notes/boundary.md.
 import numba as nb
 
 from .neighbours import nearest_boundary
+from .kinds import FLUID
 
 
 @nb.njit(cache=True)
-def remove_wall_approach(x_old, x_new, v_new, xb, vb, kind, normal, nbr_ptr, nbr_idx, n_local, dx, dt):
+def remove_wall_approach(x_old, x_new, v_new, particles, pairs, dx, dt):
     """Change ``x_new`` and ``v_new`` of the owned fluid particles in place; return how many.
 
-    ``xb``, ``vb`` (owned + halo) are the positions and velocities at the new time of the
-    boundary particles (walls fixed, slides moved), ``normal`` their unit normals into the fluid;
-    the neighbour lists are those of the predicted positions. The nearest boundary particle
+    ``particles`` (owned + halo) holds the positions and velocities at the new time of the
+    boundary particles (walls fixed, slides moved) and their unit normals into the fluid;
+    ``pairs`` are the lists of the predicted positions. The nearest boundary particle
     within ``dx`` of the particle's new position decides the normal.
     """
+    xb, vb, kind, normal = particles.x, particles.v, particles.kind, particles.normal
+    nbr_ptr, nbr_idx, n_local = pairs.ptr, pairs.idx, pairs.n_local
     changed = 0
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         jb = nearest_boundary(x_new[i, 0], x_new[i, 1], xb, kind, nbr_ptr, nbr_idx, i, dx)
         if jb < 0:

@@ -48,10 +48,13 @@ Sources ``-S_i`` (``solver.ppe_source``):
   surface (``div r < 1.85`` or a free-surface neighbour) only compression is relaxed: a truncated
   kernel reads low without any expansion. Measurements: docs/notes/ppe_source.md.
 """
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
-from .kernels import pair_offset
+from .kernels import pair_offset, w
+from .kinds import FLUID
 
 
 SOURCE_IDS = {"density_invariant": 0, "divergence_free": 1, "blend": 2}
@@ -67,7 +70,7 @@ def ppe_rhs_source(rho_star, rho_n, div_u, div_r, kind, near_surface, n_local, r
     """
     out = np.zeros(n_local)
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         df = -div_u[i] / dt
         if source == 0:
@@ -111,14 +114,18 @@ def own_tangent_gradient(gx0, gy0, fx, fy, nx, ny):
 
 
 @nb.njit(cache=True, inline="always")
-def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent):
+def neumann_dp(i, j, x_ij, y_ij, particles, resp):
     """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
 
-    ``g_minus_a[j]`` is gravity minus the boundary's acceleration, ``g_minus_a[i]`` the fluid
-    particle's lagged ``g - a_i`` (for ``lambda_i``, see the module docstring); ``t_resp[j]`` the
-    boundary particle's response time (0: one step); ``own_tangent[j]`` nonzero takes the
-    tangential gradient from the fluid particle instead (:func:`own_tangent_gradient`).
+    ``particles.v`` holds u*_i and the boundary's velocity u_j, ``particles.normal[j]`` its
+    normal. In ``resp``: ``g_minus_a[j]`` is gravity minus the boundary's acceleration,
+    ``g_minus_a[i]`` the fluid particle's lagged ``g - a_i`` (for ``lambda_i``, see the module
+    docstring); ``t_resp[j]`` the boundary particle's response time (0: one step);
+    ``own_tangent[j]`` nonzero takes the tangential gradient from the fluid particle instead
+    (:func:`own_tangent_gradient`).
     """
+    u_star, normal = particles.v, particles.normal
+    g_minus_a, t_resp, own_tangent = resp.g_minus_a, resp.t_resp, resp.own_tangent
     gx0 = g_minus_a[j, 0]
     gy0 = g_minus_a[j, 1]
     if own_tangent[j] != 0:
@@ -130,12 +137,11 @@ def neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, ow
         if g2 > 0.0:
             lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
-                        normal[j, 0], normal[j, 1], gx0, gy0, lam, rho0, dt, t_resp[j])
+                        normal[j, 0], normal[j, 1], gx0, gy0, lam, resp.rho0, resp.dt, t_resp[j])
 
 
 @nb.njit(cache=True)
-def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_star, normal, dt,
-                 grad_p_lag, weight, nbr_ptr, nbr_idx, n_local, pf, h, rho0, t_resp, own_tangent, row_start):
+def assemble_ppe(particles, pairs, resp, rows, h):
     """Owned rows of the PPE matrix, split as PETSc's MPIAIJ format holds them: the "diagonal"
     block (the columns of this rank's own rows, ``row_start`` on, numbered from 0) and the
     "off-diagonal" block (the other ranks' columns, global ids), each in CSR form with 32-bit
@@ -146,28 +152,20 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
     Parameters
     ----------
-    x : (n, 2) positions (owned + halo); m, rho : (n,) mass and density.
-    kind, fs : (n,) int8 particle kind and free-surface flag.
-    col : (n,) int64 global PETSc row of each fluid particle (owned and halo), -1 for boundaries.
-    p_surface : (n,) Dirichlet pressure of free-surface particles.
-    neg_source : (n_local,) ``-S_i`` for fluid rows.
-    g_minus_a : (n, 2) ``g - a_j`` of each boundary particle (m/s^2).
-    u_star : (n, 2) predicted fluid velocity and boundary velocity at the new time (m/s).
-    normal : (n, 2) unit normal of boundary particles, into the fluid.
-    dt : time step (s).
-    grad_p_lag : (n_local, 2) lagged pressure gradient of owned fluid particles (Pa/m), for the
-        first-moment correction of the Laplacian (see the module docstring).
-    weight : (n_local,) surface transition weight in (0, 1] (1: a full row). A row with
-        ``weight w < 1`` gets the penalty ``k = D (1/w - 1)`` (D its diagonal) on its diagonal and
-        ``k p_surface_i`` on its right-hand side, which pulls its pressure towards the surface
-        pressure: the Skillen et al. (2013) transition, applied as a diagonal term rather than
-        by scaling the row, so that the matrix stays symmetric positive definite.
-    pf : (n_pairs,) ``(dW/dr)/r`` of each pair (:func:`isph_mpi.physics.neighbours.build_pairs`).
-    t_resp : (n,) response time of each boundary particle (s; 0: one step, :func:`extension_dp`).
-    own_tangent : (n,) int8, nonzero where a boundary particle takes the fluid particle's own
-        tangential gradient (:func:`neumann_dp`).
-    row_start : global id of this rank's first row (the owned fluid particles' ``col`` run from
-        it, one after the other).
+    particles : :class:`~isph_mpi.physics.bundles.Particles` at r* (owned + halo): positions,
+        u* of the fluid and the boundary's velocity at the new time, masses, rho0, kinds, normals.
+    pairs : :class:`~isph_mpi.physics.bundles.Pairs` at r* (``f`` = ``(dW/dr)/r``).
+    resp : :class:`~isph_mpi.physics.bundles.WallResponse`: the boundary's ``g - a``, response
+        times (:func:`extension_dp`) and own-tangent flags (:func:`neumann_dp`), rho0, dt.
+    rows : :class:`~isph_mpi.physics.bundles.PPEInputs`: free-surface flags, PETSc rows and
+        Dirichlet pressures (owned + halo), the source ``-S_i``, the lagged pressure gradient
+        (Pa/m, the first-moment correction of the module docstring), the surface transition
+        weight and this rank's first row. A row with ``weight w < 1`` gets the penalty
+        ``k = D (1/w - 1)`` (D its diagonal) on its diagonal and ``k p_surface_i`` on its
+        right-hand side, which pulls its pressure towards the surface pressure: the Skillen et al.
+        (2013) transition, applied as a diagonal term rather than by scaling the row, so that the
+        matrix stays symmetric positive definite.
+    h : smoothing length (m).
 
     Returns
     -------
@@ -175,22 +173,26 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     ``di, oi (n_rows+1,)`` int32 row offsets, ``dj`` int32 local and ``oj`` int32 global column
     ids, ``da, oa`` float64 values.
     """
+    x, m, rho, kind = particles.x, particles.m, particles.rho, particles.kind
+    nbr_ptr, nbr_idx, n_local, pf = pairs.ptr, pairs.idx, pairs.n_local, pairs.f
+    fs, col, p_surface, neg_source = rows.fs, rows.col, rows.p_surface, rows.neg_source
+    grad_p_lag, weight, row_start = rows.grad_p_lag, rows.weight, rows.row_start
     eta2 = (0.1 * h) ** 2
     n_rows = 0
     for i in range(n_local):
-        if kind[i] == 0:
+        if kind[i] == FLUID:
             n_rows += 1
     # sizes: every fluid pair of an owned fluid row, its other end owned or not (an upper bound)
     n_diag = n_rows
     n_off = 0
     longest = 0
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         longest = max(longest, nbr_ptr[i + 1] - nbr_ptr[i])
         for k in range(nbr_ptr[i], nbr_ptr[i + 1]):
             j = nbr_idx[k]
-            if kind[j] == 0 and j != i:
+            if kind[j] == FLUID and j != i:
                 if j < n_local:
                     n_diag += 1
                 else:
@@ -209,7 +211,7 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
     no = 0
     row = -1
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue  # boundary particles are not unknowns
         row += 1
         nnz = 0
@@ -237,9 +239,9 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
                 continue
             mx += b * x_ij
             my += b * y_ij
-            if kind[j] != 0:
+            if kind[j] != FLUID:
                 # Neumann pair: b (p_i - p_j) is known
-                r -= b * neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
+                r -= b * neumann_dp(i, j, x_ij, y_ij, particles, resp)
                 continue
             vals[diag] += b
             if fs[j] == 1:
@@ -283,27 +285,81 @@ def assemble_ppe(x, m, rho, kind, fs, col, p_surface, neg_source, g_minus_a, u_s
 
 
 @nb.njit(cache=True)
-def boundary_pressure(x, p, kind, g_minus_a, u_star, normal, dt, nbr_ptr, nbr_idx, n_local, pw, rho0, t_resp,
-                      own_tangent):
-    """Pressure of owned boundary particles: the Shepard average over fluid neighbours of the
-    pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction); fluid entries are
-    returned unchanged."""
+def boundary_pressure(particles, p, pairs, resp):
+    """Pressure (n_local,) of owned boundary particles: the Shepard average over fluid
+    neighbours of the pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction);
+    fluid entries of ``p`` (n_all,) are returned unchanged. ``particles``, ``pairs`` and
+    ``resp`` at r*, as in :func:`assemble_ppe` (``pairs.w`` the kernel values)."""
+    x, kind = particles.x, particles.kind
+    nbr_ptr, nbr_idx, n_local, pw = pairs.ptr, pairs.idx, pairs.n_local, pairs.w
     out = p[:n_local].copy()
     for j in range(n_local):
-        if kind[j] == 0:
+        if kind[j] == FLUID:
             continue
         s = 0.0
         ws = 0.0
         for k in range(nbr_ptr[j], nbr_ptr[j + 1]):
             i = nbr_idx[k]
-            if kind[i] != 0:
+            if kind[i] != FLUID:
                 continue
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
             wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
-            dp = neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
+            dp = neumann_dp(i, j, x_ij, y_ij, particles, resp)
             s += wij * max(p[i] - dp, 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
+    return out
+
+
+class BodyFace(NamedTuple):
+    """A rigid body's faces as the fluid's pressure extension sees them (:func:`face_pressure`)."""
+
+    g_minus_a: np.ndarray  # (2,) g minus the body's acceleration, m/s^2
+    velocity: np.ndarray  # (2,) the body's velocity, m/s
+    t_resp: float  # the faces' response time, s (0: within the step)
+    own_tangent: bool  # take the fluid particle's own tangential gradient
+
+
+@nb.njit(cache=True)
+def face_pressure(points, normals, particles, p, ptr, idx, h, kernel, face, resp):
+    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
+    (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
+    extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
+    clamped at 0; points with no fluid near them (dry) get 0.
+
+    ``normals`` point out of the body; ``particles`` and ``p`` (owned + halo) the fluid around it;
+    ``face`` a :class:`BodyFace`: g minus the body's acceleration, its velocity, its response
+    time and ``own_tangent``, with which the extension's tangential gradient is each fluid
+    particle's own lagged ``g - a_i`` (``resp.g_minus_a[i]``), as the PPE's pairs take it
+    (``solver.slide_tangential_gradient = "fluid"``); ``resp`` gives rho0 and dt.
+
+    Returns (len(points),) in Pa. The extension reads what would stop the water in one step; the
+    pressure probes' reading (carried along each particle's corrector gradient) made the Heinrich
+    wedge's peak speed move with resolution (1.139 / 1.066 m/s at 4 / 2 cm, against 1.056 / 1.048
+    with this one). Measurements: docs/notes/slides.md."""
+    x, kind, u_star, fluid_g_minus_a = particles.x, particles.kind, particles.v, resp.g_minus_a
+    g_minus_a, u_body, t_resp, own_tangent = face.g_minus_a, face.velocity, face.t_resp, face.own_tangent
+    rho0, dt = resp.rho0, resp.dt
+    out = np.zeros(len(points))
+    for q in range(len(points)):
+        s = 0.0
+        ws = 0.0
+        for k in range(ptr[q], ptr[q + 1]):
+            i = idx[k]
+            if kind[i] != FLUID:
+                continue
+            x_iq, y_iq, r2 = pair_offset(x, i, points, q)
+            wiq = w(np.sqrt(r2), h, kernel)
+            gx0, gy0 = g_minus_a[0], g_minus_a[1]
+            if own_tangent:
+                gx0, gy0 = own_tangent_gradient(gx0, gy0, fluid_g_minus_a[i, 0], fluid_g_minus_a[i, 1],
+                                                normals[q, 0], normals[q, 1])
+            dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
+                              normals[q, 0], normals[q, 1], gx0, gy0, 1.0, rho0, dt, t_resp)
+            s += wiq * max(p[i] - dp, 0.0)
+            ws += wiq
+        if ws > 0.0:
+            out[q] = s / ws
     return out
 
 
@@ -328,7 +384,7 @@ def surface_pressure(normal, gravity, fs, weight, kind, n_local, rho0, depth):
     out = np.zeros(n_local)
     g = np.sqrt(gravity[0] ** 2 + gravity[1] ** 2)
     for i in range(n_local):
-        if kind[i] == 0 and (fs[i] == 1 or weight[i] < 1.0):
+        if kind[i] == FLUID and (fs[i] == 1 or weight[i] < 1.0):
             up = -(normal[i, 0] * gravity[0] + normal[i, 1] * gravity[1]) / g
             out[i] = rho0 * g * depth * min(max(2.0 * up, 0.0), 1.0)
     return out

@@ -33,29 +33,32 @@ import numba as nb
 import numpy as np
 
 from .kernels import pair_offset
+from .kinds import FLUID
 from .ppe import neumann_dp
 
 GRADIENT_IDS = {"corrected_difference": 0, "symmetric": 1, "contact": 2}
 
 
 @nb.njit(cache=True)
-def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_ptr, nbr_idx, n_local, pf,
-                      rho0, form, contact_rows, dx, t_resp, own_tangent):
+def pressure_gradient(particles, p, pairs, resp, L, form, contact_rows, dx):
     """Pressure gradient (n_local, 2) in Pa/m at the first ``n_local`` particles (0 for boundary
-    particles), from positions ``x`` (n, 2), masses ``m``, densities ``rho`` and pressures ``p``
-    (n,) of owned + halo particles, ``L`` (n, 2, 2) the kernel corrections and ``pf`` the pairs'
-    ``(dW/dr)/r``; ``form`` one of :data:`GRADIENT_IDS`.
+    particles), from the :class:`~isph_mpi.physics.bundles.Particles` ``particles`` (positions,
+    masses, densities, kinds, velocities and normals of owned + halo particles), pressures ``p``
+    (n_all,), the :class:`~isph_mpi.physics.bundles.Pairs` ``pairs`` (``f`` = ``(dW/dr)/r``),
+    the boundary's :class:`~isph_mpi.physics.bundles.WallResponse` ``resp``, ``L`` (n_local, 2,
+    2) the kernel corrections; ``form`` one of :data:`GRADIENT_IDS`.
 
     ``contact_rows`` (owned, bool) says where the ``contact`` form adds its contact term; ``dx``
-    is its range; ``t_resp`` (n,) the boundary particles' response times (0: one step) and
-    ``own_tangent`` (n,) where they take the fluid's own tangential gradient.
+    is its range.
 
     A boundary neighbour ``j`` of fluid particle ``i`` carries the pressure of the Neumann pair
     of :func:`isph_mpi.physics.ppe.neumann_dp`.
     """
+    x, m, rho, kind = particles.x, particles.m, particles.rho, particles.kind
+    nbr_ptr, nbr_idx, n_local, pf = pairs.ptr, pairs.idx, pairs.n_local, pairs.f
     out = np.zeros((n_local, 2))
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue  # zero for boundary particles (their rows list fluid neighbours only)
         gx = 0.0
         gy = 0.0
@@ -69,8 +72,8 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
                 continue
             f = pf[k]
             p_j = p[j]
-            if kind[j] != 0:
-                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, u_star, g_minus_a, normal, rho0, dt, t_resp, own_tangent)
+            if kind[j] != FLUID:
+                p_j = p[i] - neumann_dp(i, j, x_ij, y_ij, particles, resp)
             if contact and r2_ij < dx * dx and p[i] + p_j > 0.0:
                 cc = min(1.0, 4.0 * (dx - np.sqrt(r2_ij)) / dx) * m[j] / rho[j] * (p[i] + p_j) * f
                 cx += cc * x_ij
@@ -91,9 +94,13 @@ def pressure_gradient(x, m, rho, p, kind, g_minus_a, u_star, normal, dt, L, nbr_
 
 
 @nb.njit(cache=True)
-def velocity_gradient(x, v, m, rho, L, nbr_ptr, nbr_idx, n_local, pf):
+def velocity_gradient(particles, L, pairs):
     """Corrected velocity gradient ``G[i, a, b] = d u_a / d x_b`` (n_local, 2, 2) in 1/s at owned
-    particles, ``G_i = (sum_j V_j (u_j - u_i) (x) grad_i W_ij) L_i^T`` with ``V_j = m_j / rho_j``."""
+    particles, ``G_i = (sum_j V_j (u_j - u_i) (x) grad_i W_ij) L_i^T`` with ``V_j = m_j / rho_j``,
+    from ``particles`` (:class:`~isph_mpi.physics.bundles.Particles`), the corrections ``L``
+    (n_local, 2, 2) and ``pairs`` (:class:`~isph_mpi.physics.bundles.Pairs`)."""
+    x, v, m, rho = particles.x, particles.v, particles.m, particles.rho
+    nbr_ptr, nbr_idx, n_local, pf = pairs.ptr, pairs.idx, pairs.n_local, pairs.f
     out = np.zeros((n_local, 2, 2))
     for i in range(n_local):
         g00 = 0.0

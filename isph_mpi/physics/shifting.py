@@ -21,27 +21,42 @@ to stay stable. Measurements: docs/notes/shifting.md.
 
 Fields are then corrected by a first-order Taylor step, ``u_i += (grad u)_i . dr_i``.
 """
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
 from .neighbours import nearest_boundary
+from .kinds import FLUID
+
+
+class Shifting(NamedTuple):
+    """The shifting's settings (case section ``[solver]``)."""
+
+    coefficient: float  # A of D = A h |u| dt (solver.shifting_coefficient)
+    max_shift: float  # the cap on |dr|, in units of dx (solver.shifting_max_fraction)
+    shift_surface: bool  # shift near-surface particles tangentially (solver.shifting_surface)
 
 
 @nb.njit(cache=True)
-def shifting_displacement(grad_c, v, kind, near_surface, normal, n_local, h, dx, dt, coefficient, max_shift,
-                          x, wall_normal, nbr_ptr, nbr_idx, shift_surface):
+def shifting_displacement(particles, pairs, grad_c, v, near_surface, normal, h, dx, dt, settings):
     """Shift vectors ``dr`` (n_local, 2) in m of owned fluid particles; zero for walls and slides.
 
     ``grad_c`` (n_local, 2, 1/m) is the concentration gradient of
-    :func:`isph_mpi.physics.density.density_geometry` (its pass over the pairs), ``v`` (n, 2) the
-    velocities (m/s), ``near_surface`` (owned, bool) :func:`isph_mpi.physics.density.near_free_surface`,
-    ``normal`` (n_local, 2) the outward surface normals, ``wall_normal`` (n, 2) the boundary
-    particles' normals into the fluid, ``x`` (n, 2) positions (m), ``coefficient`` ``A`` and
-    ``max_shift`` the cap in units of ``dx``; ``shift_surface`` False leaves the near-surface
-    particles where they are (module docstring)."""
+    :func:`isph_mpi.physics.density.density_geometry` (its pass over the pairs), ``v`` (n_local,
+    2) the owned velocities (m/s), ``near_surface`` (owned, bool)
+    :func:`isph_mpi.physics.density.near_free_surface`, ``normal`` (n_local, 2) the outward
+    surface normals; ``particles`` (owned + halo at r*: positions, kinds, the boundary
+    particles' normals into the fluid) and ``pairs`` as in every pair loop here; ``settings`` a
+    :class:`Shifting`: the coefficient ``A``, the cap ``max_shift`` in units of ``dx`` and
+    ``shift_surface`` (False leaves the near-surface particles where they are, module
+    docstring)."""
+    x, kind, wall_normal = particles.x, particles.kind, particles.normal
+    nbr_ptr, nbr_idx, n_local = pairs.ptr, pairs.idx, pairs.n_local
+    coefficient, max_shift, shift_surface = settings.coefficient, settings.max_shift, settings.shift_surface
     out = np.zeros((n_local, 2))
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         speed = np.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2)
         d = coefficient * h * speed * dt

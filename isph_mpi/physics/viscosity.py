@@ -20,15 +20,16 @@ import numba as nb
 import numpy as np
 
 from .kernels import pair_offset
+from .kinds import FLUID
 
 
 
 @nb.njit(cache=True)
-def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf, h, nu, nu_t, alpha=0.0, c0=0.0,
-                         rho0=1000.0):
+def viscous_acceleration(particles, pairs, h, nu, nu_t, alpha=0.0, c0=0.0, rho0=1000.0):
     """Viscous acceleration (n_local, 2) in m/s^2 of the first ``n_local`` particles, zero for
-    non-fluid, from positions ``x`` and velocities ``v`` (n, 2), masses ``m`` and densities
-    ``rho`` (n,) of owned + halo particles and the pairs' ``pf = (dW/dr)/r``; ``nu`` (m^2/s) the
+    non-fluid, from the positions, velocities, masses and densities of ``particles`` (owned +
+    halo, :class:`~isph_mpi.physics.bundles.Particles`) and the pairs' ``f = (dW/dr)/r``
+    (:class:`~isph_mpi.physics.bundles.Pairs`); ``nu`` (m^2/s) the
     laminar viscosity, ``nu_t`` (n,) the eddy viscosity, zeros for a laminar run.
 
     With ``alpha > 0`` the same pair loop adds the artificial viscosity of Monaghan (1992) on
@@ -41,11 +42,13 @@ def viscous_acceleration(x, v, m, rho, kind, nbr_ptr, nbr_idx, n_local, pf, h, n
     and c0 = 10 v_ref). It dissipates only where particles converge (impacts, plunging jets,
     folding sheets) and conserves momentum; walls take part with their own velocity.
     """
+    x, v, m, rho, kind = particles.x, particles.v, particles.m, particles.rho, particles.kind
+    nbr_ptr, nbr_idx, n_local, pf = pairs.ptr, pairs.idx, pairs.n_local, pairs.f
     out = np.zeros((n_local, 2))
     eta2 = (0.1 * h) ** 2
     eps_av = 0.01 * h * h
     for i in range(n_local):
-        if kind[i] != 0:
+        if kind[i] != FLUID:
             continue
         ax = 0.0
         ay = 0.0
@@ -79,5 +82,5 @@ def eddy_viscosity(grad_u, kind, length):
     s11 = grad_u[:, 1, 1]
     s01 = 0.5 * (grad_u[:, 0, 1] + grad_u[:, 1, 0])
     nu_t = length * length * np.sqrt(2.0 * (s00 * s00 + s11 * s11 + 2.0 * s01 * s01))
-    return np.where(kind[:len(grad_u)] == 0, nu_t, 0.0)
+    return np.where(kind[:len(grad_u)] == FLUID, nu_t, 0.0)
 

@@ -17,12 +17,15 @@ from ..host import git_hash
 from ..io.checkpoint import write_checkpoint
 from ..io.output import SnapshotWriter, atomic_write_text, point_fields, vtk_field_data, write_json
 from .monitors import Monitors
-from .solver import RunFailure, Simulation
+from .solver import Counters, RunFailure, Simulation
 
 log = logging.getLogger("isph_mpi")
 
 
 def provenance(case, comm, solver):
+    """The run's provenance (provenance.json and the VTK files' field data): version, git hash,
+    case file and its SHA-256, rank count, the PETSc options in use, library versions, command
+    line and host."""
     import numba
     import petsc4py
     from petsc4py import PETSc
@@ -48,10 +51,12 @@ def provenance(case, comm, solver):
 
 
 def peak_rss_bytes():
+    """The largest resident memory of this process so far, bytes."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def current_rss_bytes():
+    """The resident memory of this process now, bytes (0 where /proc is not there)."""
     try:
         with open("/proc/self/statm") as fh:
             return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
@@ -60,6 +65,7 @@ def current_rss_bytes():
 
 
 def snapshot(sim, writer, index):
+    """Write snapshot ``index`` of the owned particles (positions and point fields) at ``sim.t``."""
     o = sim.owned
     fields = point_fields(o.v, o.p, o.rho, o.kind, o.gid, sim.rank, o.fs)
     writer.write(index, sim.t, o.x, fields)
@@ -99,6 +105,8 @@ class Checkpointer:
         self.last_step = None
 
     def due(self, sim, at_snapshot):
+        """True (on every rank) if a checkpoint is due after this step: at the case's interval of
+        simulated time, else at each snapshot, or when the wall-clock interval has passed."""
         if not self.enabled:
             return False
         if self.interval > 0:
@@ -114,9 +122,11 @@ class Checkpointer:
         return False
 
     def write(self, sim, run_state):
+        """Write a checkpoint of ``sim`` with the run's own state ``run_state`` (a dict); returns its
+        folder, or None if checkpoints are off or this step has one already."""
         if not self.enabled or self.last_step == sim.step_count:
             return None
-        sim._check_health()  # never write a bad state over a good checkpoint
+        sim.check_health()  # never write a bad state over a good checkpoint
         glob, arrays, attrs, csr = sim.checkpoint_data()
         with sim.timers("checkpoint"):
             folder = write_checkpoint(self.root, self.comm, sim.step_count, arrays, attrs, csr,
@@ -129,7 +139,8 @@ class Checkpointer:
 
 def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None, on_step=None, progress="log",
              restart=None):
-    """Run ``case`` to its end time, writing into ``out_dir``. Returns the summary dict.
+    """Run ``case`` to its end time, writing into ``out_dir``. Returns ``(summary, sim)``: the
+    summary dict (as summary.json holds it) and the :class:`Simulation` at the end.
 
     ``on_step(sim)`` is called after every step (tests use it to collect series). ``progress``:
     ``"bar"`` draws a progress bar on rank 0's terminal, ``"log"`` writes a log line every 100
@@ -188,6 +199,7 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     checkpointer = Checkpointer(case, comm, out, sim.t)
 
     def run_state():
+        """What a restart needs of the run besides the particles: output counters and offsets."""
         return {"case_sha256": prov["case_sha256"], "k_snap": k_snap,
                 "pvd_entries": writer.entries if writer else [], "csv_bytes": monitors.sizes(),
                 "next_sample_t": monitors.next_times, "mass0": mass0, "vol0": vol0, "segments": segments}
@@ -265,14 +277,8 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
         "fluid_volume_relative_change": (vol_end - vol0) / vol0,
         "spray_particles": drops_end,
         "particles_conserved": (n_fluid_end, n_total_end) == (n_fluid, n_total),
-        "speed_limited_particle_steps": comm.allreduce(sim.speed_limited),
-        "pushed_out_of_walls_and_slides": comm.allreduce(sim.pushed_out),
-        "wall_crossings": comm.allreduce(sim.wall_crossings),
-        "negative_pressure_clamped_particle_steps": comm.allreduce(sim.clamped),
-        "no_penetration_particle_steps": comm.allreduce(sim.no_penetration),
-        "collision_particle_steps": comm.allreduce(sim.collisions),
         "fast_speed_m_s": case.fast_speed,
-        "fast_particle_steps": comm.allreduce(sim.fast_steps),
+        **{Counters.SUMMARY_KEYS[k]: v for k, v in sim.counters.totals(comm).items()},
         "fluid_particle_steps": n_fluid * (sim.step_count - step0),
         "ppe_fallback_solves": sim.solver.fallbacks,
         "ppe_preconditioner_setups": sim.solver.setups,

@@ -40,12 +40,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
-from ..physics.kernels import pair_offset, w
+from ..physics.bundles import WallResponse
+from ..physics.kernels import KERNEL_IDS
 from ..physics.neighbours import query_neighbour_lists
-from ..physics.ppe import extension_dp, own_tangent_gradient
+from ..physics.ppe import BodyFace, face_pressure
 
 
 @dataclass
@@ -241,46 +241,6 @@ class SlideMotion:
         return self.state
 
 
-@nb.njit(cache=True)
-def face_pressure(points, normals, x, p, u_star, kind, ptr, idx, h, kernel, rho0, dt, g_minus_a, u_body, t_resp,
-                  fluid_g_minus_a, own_tangent):
-    """Pressure at points on a body's faces: the Shepard average over fluid particles within 2h
-    (``ptr, idx`` from :func:`isph_mpi.physics.neighbours.query_neighbour_lists`) of the Neumann
-    extension of their pressure to the point (as :func:`isph_mpi.physics.ppe.neumann_dp`),
-    clamped at 0; points with no fluid near them (dry) get 0.
-
-    ``normals`` point out of the body, ``g_minus_a`` is g minus the body's acceleration and
-    ``u_body`` its velocity (both 2-vectors). With ``own_tangent`` the extension's tangential
-    gradient is each fluid particle's own lagged ``g - a_i`` (``fluid_g_minus_a[i]``), as the
-    PPE's pairs take it (``solver.slide_tangential_gradient = "fluid"``).
-
-    Returns (len(points),) in Pa. The extension reads what would stop the water in one step; the
-    pressure probes' reading (carried along each particle's corrector gradient) made the Heinrich
-    wedge's peak speed move with resolution (1.139 / 1.066 m/s at 4 / 2 cm, against 1.056 / 1.048
-    with this one). Measurements: docs/notes/slides.md."""
-    out = np.zeros(len(points))
-    for q in range(len(points)):
-        s = 0.0
-        ws = 0.0
-        for k in range(ptr[q], ptr[q + 1]):
-            i = idx[k]
-            if kind[i] != 0:
-                continue
-            x_iq, y_iq, r2 = pair_offset(x, i, points, q)
-            wiq = w(np.sqrt(r2), h, kernel)
-            gx0, gy0 = g_minus_a[0], g_minus_a[1]
-            if own_tangent:
-                gx0, gy0 = own_tangent_gradient(gx0, gy0, fluid_g_minus_a[i, 0], fluid_g_minus_a[i, 1],
-                                                normals[q, 0], normals[q, 1])
-            dp = extension_dp(x_iq, y_iq, u_star[i, 0] - u_body[0], u_star[i, 1] - u_body[1],
-                              normals[q, 0], normals[q, 1], gx0, gy0, 1.0, rho0, dt, t_resp)
-            s += wiq * max(p[i] - dp, 0.0)
-            ws += wiq
-        if ws > 0.0:
-            out[q] = s / ws
-    return out
-
-
 def face_samples(spec, dx):
     """Points (at rest position), outward normals and lengths of the slide's faces at about dx."""
     poly = np.asarray(spec.polygon_m, dtype=float)
@@ -298,21 +258,25 @@ def face_samples(spec, dx):
     return np.concatenate(pts), np.concatenate(nrm), np.concatenate(dss)
 
 
-def body_pressure_force(motion, x_all, p_all, u_all, kind_all, sim, dt, lo, hi, t_resp, g_minus_a_all, own_tangent):
+def body_pressure_force(motion, case, particles, p_all, g_minus_a_all, dt, slab, t_resp, own_tangent):
     """Pressure force (N per m of width) of the fluid on a slide, integrated over its faces at
     about dx spacing: ``F = -sum p_face n ds``. Each rank integrates the face points inside its
-    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks."""
+    slab ``[lo, hi)`` (it holds the fluid within 2h of them); the caller sums over ranks.
+    ``particles``: the owned + halo :class:`~isph_mpi.physics.bundles.Particles` at r*."""
     if motion.faces is None:
-        motion.faces = face_samples(motion.spec, sim.dx)
+        motion.faces = face_samples(motion.spec, case.spacing_m)
     rest, nrm, dss = motion.faces
     pts = rest + motion.state.s * motion.t_hat
+    lo, hi = slab
     mine = (pts[:, 0] >= lo) & (pts[:, 0] < hi)
     if not mine.any():
         return np.zeros(2)
     st = motion.state
     q = np.ascontiguousarray(pts[mine])
-    ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * sim.h)
-    pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), x_all, p_all, u_all, kind_all, ptr, idx,
-                       sim.h, sim.kernel, sim.rho0, dt, sim.g - st.a * motion.t_hat, st.v * motion.t_hat, t_resp,
-                       g_minus_a_all, bool(own_tangent))
+    x_all, h = particles.x, case.h_m
+    ptr, idx = query_neighbour_lists(q, x_all, len(x_all), 2.0 * h)
+    g = np.array(case.gravity_m_s2)
+    face = BodyFace(g - st.a * motion.t_hat, st.v * motion.t_hat, t_resp, bool(own_tangent))
+    pf = face_pressure(q, np.ascontiguousarray(nrm[mine]), particles, p_all, ptr, idx, h, KERNEL_IDS[case.kernel],
+                       face, WallResponse(g_minus_a_all, np.zeros(0), np.zeros(0, np.int8), case.density_kg_m3, dt))
     return -(pf[:, None] * nrm[mine] * dss[mine, None]).sum(axis=0)

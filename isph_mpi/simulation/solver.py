@@ -22,7 +22,7 @@ import math
 import time
 from collections import defaultdict
 from dataclasses import dataclass
-from types import SimpleNamespace
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from mpi4py import MPI
@@ -31,16 +31,17 @@ from ..model import geometry
 from ..parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
 from ..physics.collision import collision_velocity_change
 from ..physics.density import density_geometry, density_split, near_free_surface
+from ..physics.bundles import Pairs, Particles, PPEInputs, WallResponse
 from ..physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
+from ..physics.kinds import FLUID, SLIDE, WALL
 from ..physics.neighbours import build_pairs
 from ..physics.no_penetration import remove_wall_approach
 from ..physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_source, surface_pressure
 from ..physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
-from ..physics.shifting import shifting_displacement
+from ..physics.shifting import Shifting, shifting_displacement
 from ..physics.viscosity import eddy_viscosity, viscous_acceleration
 from .slide import body_pressure_force
 
-FLUID, WALL, SLIDE = 0, 1, 2
 #: per-particle state carried by migration and checkpoints
 STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "body")
 
@@ -98,21 +99,96 @@ class Owned:
 
     @property
     def n_local(self):
+        """Number of owned particles."""
         return len(self.m)
 
     def arrays(self):
+        """The per-particle arrays in the order of :data:`STATE`."""
         return [getattr(self, k) for k in STATE]
 
     def replace(self, arrays):
+        """Set the per-particle arrays from ``arrays``, in the order of :data:`STATE`."""
         for k, a in zip(STATE, arrays):
             setattr(self, k, a)
 
 
-class _StepData(SimpleNamespace):
-    """The arrays one step passes from stage to stage (owned first, then halo, in ``*_all``)."""
+def extend_with_halo(halo, fields):
+    """Each owned array of ``fields`` followed by its halo values: one exchange for all."""
+    return [np.concatenate([f, h]) for f, h in zip(fields, halo.exchange(fields))]
+
+
+class Frame(NamedTuple):
+    """The owned particles followed by their halo at one configuration (r^n or r*)."""
+
+    halo: Halo
+    particles: Particles  # owned + halo (physics/bundles.py)
+    g_minus_a: np.ndarray  # (n_all, 2) g minus each particle's acceleration at r^n, m/s^2
+    pairs: Pairs | None  # the owned particles' neighbour pairs at this configuration
+
+
+class SlideMove(NamedTuple):
+    """One slide's step: which owned particles are its own, their displacement and velocity."""
+
+    sel: np.ndarray  # (n_local,) bool
+    displacement: np.ndarray  # (2,) m
+    velocity: np.ndarray  # (2,) m/s
+
+
+class PPERows(NamedTuple):
+    """The PETSc numbering of the PPE: a row per owned fluid particle."""
+
+    n_rows: int  # rows on this rank
+    row_start: int  # this rank's first global row
+    col: np.ndarray  # (n_local,) int64, each owned particle's global row, -1 for boundary particles
+
+
+class SurfaceGeometry(NamedTuple):
+    """What one pass over the pairs at r* measures (physics/density.py), owned unless ``_all``."""
+
+    rho: np.ndarray  # (n_local,) rho*: kernel sum at r* plus the wall part at r^n; rho0 off the fluid
+    div_r: np.ndarray  # (n_local,) divergence of position (free-surface test)
+    fs: np.ndarray  # (n_local,) int8 free-surface flag
+    L: np.ndarray  # (n_local, 2, 2) kernel-gradient correction matrices
+    normal: np.ndarray  # (n_local, 2) free-surface normal
+    weight: np.ndarray  # (n_local,) surface transition weight
+    div_u: np.ndarray  # (n_local,) div u*
+    grad_u_star: np.ndarray  # (n_local, 2, 2) grad u*
+    grad_c: np.ndarray  # (n_local, 2) concentration gradient (shifting)
+    fs_all: np.ndarray  # (n_all,) the free-surface flags with the halo's
+    col_all: np.ndarray  # (n_all,) the PPE row numbers with the halo's
+    p_surf_all: np.ndarray  # (n_all,) the surface (Dirichlet) pressure with the halo's
+    near_surface: np.ndarray  # (n_local,) int8, within the support of a surface particle
+
+
+@dataclass
+class Counters:
+    """What the detectors found and the props and safety valves changed on this rank, in
+    particle-steps (``pushed_out``: particles). The checkpoint, the restart and the summary
+    iterate over :data:`SUMMARY_KEYS`."""
+
+    speed_limited: int = 0  # slowed by the solver.max_speed_m_s valve
+    pushed_out: int = 0  # put back by the solver.push_out valve
+    wall_crossings: int = 0  # fluid found behind a wall line or inside a slide
+    clamped: int = 0  # fluid whose negative pressure was clamped to 0
+    no_penetration: int = 0  # fluid changed by the kinematic wall condition
+    collisions: int = 0  # fluid changed by the collision model
+    fast_steps: int = 0  # fluid faster than Simulation.fast_speed
+
+    #: each counter's key in summary.json
+    SUMMARY_KEYS: ClassVar[dict] = {
+        "speed_limited": "speed_limited_particle_steps", "pushed_out": "pushed_out_of_walls_and_slides",
+        "wall_crossings": "wall_crossings", "clamped": "negative_pressure_clamped_particle_steps",
+        "no_penetration": "no_penetration_particle_steps", "collisions": "collision_particle_steps",
+        "fast_steps": "fast_particle_steps"}
+
+    def totals(self, comm):
+        """{counter: sum over the ranks of ``comm``} (collective)."""
+        return {name: comm.allreduce(getattr(self, name)) for name in self.SUMMARY_KEYS}
 
 
 class Timers:
+    """Seconds spent per phase: ``with timers("ppe_solve"): ...`` adds the block's wall time."""
+
     def __init__(self):
         self.seconds = defaultdict(float)
 
@@ -222,14 +298,8 @@ class Simulation:
         self.migrate_every = 50
         self.halo_width = 2.0 * self.h + 0.6 * self.h + self.stray_margin
         self.steps_since_migration = 0
-        self.speed_limited = 0  # particle-steps slowed by the max_speed_m_s valve
-        self.pushed_out = 0  # particles put back by the push_out valve
-        self.wall_crossings = 0  # particle-steps found behind a wall line or inside a slide
-        self.fast_steps = 0  # fluid particle-steps faster than self.fast_speed
+        self.counters = Counters()
         self.fast_speed = case.fast_speed  # m/s, once: it depends on the case's water boxes only
-        self.clamped = 0  # fluid particle-steps whose negative pressure was clamped to 0
-        self.no_penetration = 0  # fluid particle-steps changed by the kinematic wall condition
-        self.collisions = 0  # fluid particle-steps changed by the collision model
         self.timers = Timers()
         self.solver = solver or PPESolver(comm, case.petsc_options)
         self.t = case.start_s
@@ -323,13 +393,7 @@ class Simulation:
         glob = {
             "t": self.t, "step_count": self.step_count, "dt": self.dt,
             "steps_since_migration": self.steps_since_migration,
-            "speed_limited": self.comm.allreduce(self.speed_limited),
-            "pushed_out": self.comm.allreduce(self.pushed_out),
-            "wall_crossings": self.comm.allreduce(self.wall_crossings),
-            "fast_steps": self.comm.allreduce(self.fast_steps),
-            "clamped": self.comm.allreduce(self.clamped),
-            "no_penetration": self.comm.allreduce(self.no_penetration),
-            "collisions": self.comm.allreduce(self.collisions),
+            **self.counters.totals(self.comm),
             "nu_t_max": self.comm.allreduce(self.nu_t_max, op=MPI.MAX),  # the next dt's viscous limit
             "cuts": [float(c) for c in self.cuts],
             "ppe_iterations": [int(i) for i in self.ppe_iterations],
@@ -352,13 +416,8 @@ class Simulation:
             g = info["simulation"]
             self.t, self.step_count, self.dt = g["t"], g["step_count"], g["dt"]
             self.steps_since_migration = g["steps_since_migration"]
-            self.speed_limited = g["speed_limited"] if self.rank == 0 else 0
-            self.pushed_out = g.get("pushed_out", 0) if self.rank == 0 else 0
-            self.wall_crossings = g.get("wall_crossings", 0) if self.rank == 0 else 0
-            self.fast_steps = g.get("fast_steps", 0) if self.rank == 0 else 0
-            self.clamped = g.get("clamped", 0) if self.rank == 0 else 0
-            self.no_penetration = g.get("no_penetration", 0) if self.rank == 0 else 0
-            self.collisions = g.get("collisions", 0) if self.rank == 0 else 0
+            # the run's totals continue on rank 0
+            self.counters = Counters(**{k: g.get(k, 0) for k in Counters.SUMMARY_KEYS}) if self.rank == 0 else Counters()
             self.nu_t_max = g.get("nu_t_max", 0.0)
             self.ppe_iterations = list(g["ppe_iterations"])
             self.n_fluid, self.n_boundary, self.particle_mass = g["n_fluid"], g["n_boundary"], g["particle_mass"]
@@ -399,6 +458,7 @@ class Simulation:
         return info
 
     def global_counts(self):
+        """``(fluid particles, all particles)`` over all ranks."""
         o = self.owned
         return (self.comm.allreduce(int(np.sum(o.kind == FLUID))), self.comm.allreduce(o.n_local))
 
@@ -428,38 +488,45 @@ class Simulation:
 
     def step(self, dt):
         """Advance the owned particles by one step of ``dt`` seconds: the stages of the method
-        (module docstring), each one method below."""
+        (module docstring), in order. Each stage takes what it reads and returns what it makes;
+        the step alone keeps what outlives it (the owned state, the counters, the slides' force,
+        the pressure field of the probes)."""
         reordered = self._migrate()
-        s = _StepData(dt=dt, fluid=self.owned.kind == FLUID)
-        s.t_wall, s.t_slide = self._response_times(s.fluid)
-        self._move_slides(s)
-        self._neighbours_at_rn(s)
-        self._predict(s)
-        self._geometry_at_r_star(s)
-        self._solve_pressure(s, reordered)
-        self._correct(s)
-        self._shift(s)
-        self._keep_out_of_walls(s)
-        self._detect_and_guard(s)
-        self._commit(s)
-        self._check_health()
+        fluid = self.owned.kind == FLUID
+        t_wall, t_slide = self._response_times(fluid)
+        moves = self._move_slides(dt)
+        at_n = self._neighbours_at_rn()
+        rho_n, rho_wall_n = self._density_at_rn(at_n)
+        nu_t, self.nu_t_max = self._eddy_viscosity(at_n)
+        v_star = self._predict(dt, at_n, nu_t, fluid)
+        v_star += self._collisions(at_n, self.counters)
+        x_star = self._move_to_r_star(dt, v_star, moves)
+        star = self._halo_at_r_star(at_n, x_star, v_star)
+        del at_n  # the r^n pairs (the step's largest arrays) are done with
+        star = self._pairs_at_r_star(star)
+        self._pairs_hint = int(1.05 * len(star.pairs.idx)) + 64
+        rows = self._ppe_numbering(fluid)
+        geo = self._geometry_at_r_star(star, rho_wall_n, fluid, rows)
+        resp = self._wall_response(dt, star, t_wall, t_slide)
+        p_fluid = self._solve_pressure(dt, star, geo, rows, resp, rho_n, reordered)
+        p_fluid = self._clamp(p_fluid, self.counters)
+        p_all = self._pressure_with_halo(star, fluid, p_fluid)
+        x_new, v_new, self.last_pressure_field = self._correct(dt, star, geo, resp, p_all, v_star, fluid, moves)
+        p_new = self._boundary_pressure(star, resp, p_all)
+        self.slide_force = self._slide_forces(dt, star, p_all, t_slide)
+        self._shift(dt, star, geo, x_new, v_new)
+        self._keep_out_of_walls(dt, star, x_new, v_new, self.counters)
+        self._detect_and_guard(fluid, rho_wall_n, x_new, v_new, self.counters)
+        self._commit(dt, fluid, x_new, v_new, p_new, geo.rho, geo.fs)
+        self.check_health()
 
     def _response_times(self, fluid):
         """The times over which the fixed walls and the slides' faces answer a fluid particle's
         approach (:func:`isph_mpi.physics.ppe.extension_dp`): ``C h / max(u_max, sqrt(g h))``
         with C = ``solver.wall_response_cfl`` and ``solver.slide_response_cfl`` (``u_max`` the
-        fastest fluid particle, all ranks); 0 (one step) where C is 0. Without the ``sqrt(g h)``
-        a tank at rest had a response time of seconds and drifted (still tank: 10.9 Pa RMS,
-        0.045 m/s after 2 s). A slide at rest answers within the step (:meth:`_solve_pressure`):
-        a wedge held in still water with C = 0.2 on its faces set the water at its acute
-        corners moving, 0.23 m/s after 0.3 s (0.05 m/s with the one-step response).
-
-        Measured and not kept: the stopped wedge answering over the slides' CFL-0.2 time too.
-        Heinrich at 2 cm, means of three starts (``--realisation`` 0-2), CFL 0.2 against 0.1,
-        gauge RMS over 3 s at x = 3 / 4 / 5 m: 3.7 / 1.0 / 0.6 mm against a spread of the starts
-        of about 3.2 / 1.2 / 0.9 mm (as is: 4.7 / 1.1 / 0.6 against 2.7 / 1.1 / 0.9); with the
-        fixed walls at C = 0.2 as well, 3.5 / 1.1 / 0.7 against 2.6 / 1.1 / 0.8. Three starts
-        cannot tell these from the spread."""
+        fastest fluid particle, all ranks); 0 (one step) where C is 0. The ``sqrt(g h)`` floor
+        keeps a tank at rest from answering over seconds and drifting. Measurements:
+        docs/notes/wall_response.md."""
         c_wall = self.case.wall_response_cfl
         c_slide = self.case.slide_response_cfl if self.slides else 0.0
         if c_wall <= 0 and c_slide <= 0:
@@ -475,147 +542,157 @@ class Simulation:
         with self.timers("communication"):
             return self._rebalance_and_migrate()
 
-    def _move_slides(self, s):
-        """Slide kinematics at t + dt (prescribed, or free from the last fluid force)."""
+    def _move_slides(self, dt):
+        """Slide kinematics at t + dt (prescribed, or free from the last fluid force); sets the
+        slide particles' acceleration. Returns one :class:`SlideMove` per slide."""
         o = self.owned
-        s.slide_moves = []
+        moves = []
         for k, motion in enumerate(self.slides):
             s_old = motion.state.s
-            st = motion.advance(self.t, s.dt, self.slide_force[k])
+            st = motion.advance(self.t, dt, self.slide_force[k])
             sel = o.body == k
             o.acc[sel] = st.a * motion.t_hat
-            s.slide_moves.append((sel, (st.s - s_old) * motion.t_hat, st.v * motion.t_hat))
+            moves.append(SlideMove(sel, (st.s - s_old) * motion.t_hat, st.v * motion.t_hat))
+        return moves
 
-    def _neighbours_at_rn(self, s):
-        """2. Halo exchange and neighbour lists at r^n; the density's wall part at r^n."""
+    def _neighbours_at_rn(self):
+        """2. Halo exchange and neighbour pairs at r^n: a :class:`Frame` whose ``rho`` is the
+        carried density and whose ``g_minus_a`` serves the boundary pairs of the whole step."""
         o, T = self.owned, self.timers
-        n = o.n_local
         with T("communication"):
-            s.halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
-            hx, hv, hm, hrho, hkind, hacc, hnw = s.halo.exchange([o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
-        s.x_all = np.concatenate([o.x, hx])
-        s.v_all = np.concatenate([o.v, hv])
-        s.m_all = np.concatenate([o.m, hm])
-        s.rho_all = np.concatenate([o.rho, hrho])
-        s.kind_all = np.concatenate([o.kind, hkind])
-        # g - a of every boundary particle (the Neumann pairs); unused for fluid entries
-        s.g_minus_a = self.g - np.concatenate([o.acc, hacc])
-        s.nw_all = np.concatenate([o.nw, hnw])
-        s.n_all = len(s.x_all)
+            halo = Halo(self.comm, self.cuts, o.x, self.halo_width)
+            x, v, m, rho, kind, acc, nw = extend_with_halo(halo, [o.x, o.v, o.m, o.rho, o.kind, o.acc, o.nw])
         with T("neighbours"):
-            ptr, idx, s.pw, s.pf = build_pairs(s.x_all, n, s.n_all, self.h, self.kernel, self._pairs_hint, s.kind_all)
-        with T("density"):
-            # wall part of the density at r^n: the predictor's own displacement of particle i
-            # towards a wall is answered by the wall rows of the PPE, not by the density source
-            rho_fluid_n, s.rho_wall_n = density_split(s.m_all, s.kind_all, ptr, idx, n, s.pw)
-            s.rho_n = rho_fluid_n + s.rho_wall_n
-        # The fluid is incompressible: 1/rho in the PPE, the corrector and the particle volumes
-        # is 1/rho0. The kernel sum rho* (low under the free surface, where the kernel is
-        # truncated) only measures compression, in the density source.
-        s.rho_c = np.full(s.n_all, self.rho0)
-        s.ptr, s.idx = ptr, idx
+            ptr, idx, pw, pf = build_pairs(x, o.n_local, len(x), self.h, self.kernel, self._pairs_hint, kind)
+        return Frame(halo, Particles(x, v, m, rho, kind, nw), self.g - acc, Pairs(ptr, idx, o.n_local, pw, pf))
 
-    def _predict(self, s):
-        """3. u* = u^n + dt (g + nu lap u^n) and the collisions of close pairs, r* = r^n + dt u*
-        (slides: their own motion)."""
-        o, c, T = self.owned, self.case, self.timers
-        n, dt = o.n_local, s.dt
-        nu_t_all = np.zeros(s.n_all)
-        if c.turbulence == "sps":
-            with T("predictor"):
-                # uncorrected gradient at r^n (the correction matrices exist at r* only)
-                no_correction = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
-                grad_u_n = velocity_gradient(s.x_all, s.v_all, s.m_all, s.rho_c, no_correction, s.ptr, s.idx, n, s.pf)
-                nu_t = eddy_viscosity(grad_u_n, o.kind, c.smagorinsky_coefficient * self.dx)
-            with T("communication"):
-                (hnu,) = s.halo.exchange([nu_t])
-            nu_t_all = np.concatenate([nu_t, hnu])
-            self.nu_t_max = float(nu_t.max()) if n else 0.0
-        with T("predictor"):
+    def _density_at_rn(self, at_n):
+        """The kernel-sum density at r^n and its wall part ``(rho_n, rho_wall_n)``, owned. The
+        predictor's own displacement of particle i towards a wall is answered by the wall rows
+        of the PPE, not by the density source, so rho* adds the wall part at r^n."""
+        pr, pairs = at_n.particles, at_n.pairs
+        with self.timers("density"):
+            rho_fluid_n, rho_wall_n = density_split(pr, pairs)
+        return rho_fluid_n + rho_wall_n, rho_wall_n
+
+    def _eddy_viscosity(self, at_n):
+        """Smagorinsky eddy viscosity nu_t (m^2/s) from u^n for ``fluid.turbulence = "sps"``,
+        owned + halo, and its largest owned value (the next step's viscous limit); zeros and 0
+        otherwise. The velocity gradient is uncorrected: the correction matrices exist at r*."""
+        pr, pairs, n = at_n.particles, at_n.pairs, at_n.pairs.n_local
+        if self.case.turbulence != "sps":
+            return np.zeros(len(pr.x)), self.nu_t_max
+        with self.timers("predictor"):
+            no_correction = np.broadcast_to(np.eye(2), (n, 2, 2)).copy()
+            grad_u_n = velocity_gradient(pr._replace(rho=np.full(len(pr.x), self.rho0)), no_correction, pairs)
+            nu_t = eddy_viscosity(grad_u_n, self.owned.kind, self.case.smagorinsky_coefficient * self.dx)
+        with self.timers("communication"):
+            (nu_t_all,) = extend_with_halo(at_n.halo, [nu_t])
+        return nu_t_all, float(nu_t.max()) if n else 0.0
+
+    def _predict(self, dt, at_n, nu_t, fluid):
+        """3. u* = u^n + dt (g + nu lap u^n) for the fluid (u^n elsewhere), owned."""
+        c, pr, pairs = self.case, at_n.particles, at_n.pairs
+        n = pairs.n_local
+        with self.timers("predictor"):
             if self.nu > 0 or c.turbulence == "sps" or c.artificial_viscosity > 0:
-                visc = viscous_acceleration(s.x_all, s.v_all, s.m_all, s.rho_all, s.kind_all, s.ptr, s.idx, n,
-                                            s.pf, self.h, self.nu, nu_t_all, c.artificial_viscosity,
+                visc = viscous_acceleration(pr, pairs, self.h, self.nu, nu_t, c.artificial_viscosity,
                                             10.0 * 0.5 * self.fast_speed, self.rho0)
             else:
                 visc = np.zeros((n, 2))
-            s.v_star = o.v.copy()
-            s.v_star[s.fluid] += dt * (self.g + visc[s.fluid])
-            if c.collision_distance > 0:
-                # inelastic collisions of approaching close pairs at r^n (physics/collision.py);
-                # gravity cancels in the relative velocities, so u^n serves for u*
-                dv, changed = collision_velocity_change(s.x_all, s.v_all, s.m_all, s.kind_all, s.nw_all, s.ptr,
-                                                        s.idx, n, c.collision_distance * self.dx,
-                                                        c.collision_restitution)
-                s.v_star += dv  # zero for walls and slides
-                self.collisions += changed
-            for sel, _, vel in s.slide_moves:
-                s.v_star[sel] = vel
-            s.x_star = o.x + dt * s.v_star
-            for sel, disp, _ in s.slide_moves:
-                s.x_star[sel] = o.x[sel] + disp  # rigid: exactly the slide's displacement
-        s.x_all = s.v_all = s.rho_all = None  # the r^n fields with their halo are done with
+            v_star = self.owned.v.copy()
+            v_star[fluid] += dt * (self.g + visc[fluid])
+        return v_star
 
-    def _geometry_at_r_star(self, s):
-        """4-5. Halo refresh of r*, u*; neighbours, density rho*, free surface and kernel
-        correction at r*; the PETSc numbering of the fluid rows."""
-        o, c, T = self.owned, self.case, self.timers
-        n, rho0 = o.n_local, self.rho0
-        with T("communication"):
-            hxs, hvs = s.halo.exchange([s.x_star, s.v_star])
-        s.xs_all = np.concatenate([s.x_star, hxs])
-        s.vs_all = np.concatenate([s.v_star, hvs])
-        with T("neighbours"):
-            s.ptr = s.idx = s.pw = s.pf = None  # the lists at r^n are done with
-            s.ptr, s.idx, s.pw, s.pf = build_pairs(s.xs_all, n, s.n_all, self.h, self.kernel, self._pairs_hint, s.kind_all)
-            self._pairs_hint = int(1.05 * len(s.idx)) + 64
-        with T("density"):
-            # one pass over the pairs at r*: also the divergence and gradient of u* and the
-            # shifting's concentration gradient
-            (rho_fluid_star, s.div_r, s.fs, s.L, s.normal, s.weight, s.div_u, s.grad_u_star,
-             s.grad_c) = density_geometry(s.xs_all, s.vs_all, s.m_all, s.kind_all, s.ptr, s.idx, n, s.pw, s.pf, rho0,
-                                          c.free_surface_threshold, c.surface_transition, self.w_dx)
-            s.rho = rho_fluid_star + s.rho_wall_n
-            s.rho[~s.fluid] = rho0
+    def _collisions(self, at_n, counters):
+        """3b. The velocity change (n_local, 2) of inelastic collisions of approaching close pairs
+        at r^n (physics/collision.py; gravity cancels in the relative velocities, so u^n serves
+        for u*), zero for walls and slides; counted in ``counters.collisions``."""
+        c, pr, pairs = self.case, at_n.particles, at_n.pairs
+        if c.collision_distance <= 0:
+            return 0.0
+        with self.timers("predictor"):
+            dv, changed = collision_velocity_change(pr, pairs, c.collision_distance * self.dx, c.collision_restitution)
+        counters.collisions += changed
+        return dv
+
+    def _move_to_r_star(self, dt, v_star, moves):
+        """3c. r* = r^n + dt u*; the slides take their own velocity and exactly their rigid
+        displacement (``v_star`` is set for them in place). Returns r* (n_local, 2)."""
+        o = self.owned
+        with self.timers("predictor"):
+            for move in moves:
+                v_star[move.sel] = move.velocity
+            x_star = o.x + dt * v_star
+            for move in moves:
+                x_star[move.sel] = o.x[move.sel] + move.displacement
+        return x_star
+
+    def _halo_at_r_star(self, at_n, x_star, v_star):
+        """4. Halo refresh of r*, u* on the halo of r^n: a :class:`Frame` without pairs, whose
+        ``rho`` is rho0 (the incompressible fluid's 1/rho in the PPE, the corrector and the
+        particle volumes; the kernel sum rho* only measures compression, in the source)."""
+        pr = at_n.particles
+        with self.timers("communication"):
+            xs, vs = extend_with_halo(at_n.halo, [x_star, v_star])
+        return Frame(at_n.halo, Particles(xs, vs, pr.m, np.full(len(xs), self.rho0), pr.kind, pr.normal),
+                     at_n.g_minus_a, None)
+
+    def _pairs_at_r_star(self, star):
+        """4b. The neighbour pairs at r* of the frame ``star``."""
+        pr, n = star.particles, self.owned.n_local
+        with self.timers("neighbours"):
+            ptr, idx, pw, pf = build_pairs(pr.x, n, len(pr.x), self.h, self.kernel, self._pairs_hint, pr.kind)
+        return star._replace(pairs=Pairs(ptr, idx, n, pw, pf))
+
+    def _ppe_numbering(self, fluid):
+        """The PETSc rows: one per owned fluid particle, numbered consecutively from this rank's
+        ``row_start``; ``col`` (n_local,) is each owned particle's global row or -1."""
+        n_rows = int(fluid.sum())
+        row_start = self.comm.exscan(n_rows) or 0
+        col = np.full(len(fluid), -1, dtype=np.int64)
+        col[fluid] = row_start + np.arange(n_rows, dtype=np.int64)
+        return PPERows(n_rows, row_start, col)
+
+    def _geometry_at_r_star(self, star, rho_wall_n, fluid, rows):
+        """5. One pass over the pairs at r*: density rho*, free surface, kernel correction, the
+        divergence and gradient of u*, the shifting's concentration gradient; the surface
+        pressure; then the halo values of the surface flags, the row numbers and the surface
+        pressure. Returns a :class:`SurfaceGeometry`."""
+        c, pr, pairs, rho0 = self.case, star.particles, star.pairs, self.rho0
+        o, n = self.owned, star.pairs.n_local
+        with self.timers("density"):
+            (rho_fluid_star, div_r, fs, L, normal, weight, div_u, grad_u_star,
+             grad_c) = density_geometry(pr, pairs, rho0, c.free_surface_threshold, c.surface_transition, self.w_dx)
+            rho = rho_fluid_star + rho_wall_n
+            rho[~fluid] = rho0
             depth = 0.5 * self.dx if c.surface_pressure == "depth" else 0.0
-            p_surf = surface_pressure(s.normal, self.g, s.fs, s.weight, o.kind, n, rho0, depth)
-            s.n_rows = int(s.fluid.sum())
-            s.row_start = self.comm.exscan(s.n_rows) or 0
-            col = np.full(n, -1, dtype=np.int64)
-            col[s.fluid] = s.row_start + np.arange(s.n_rows, dtype=np.int64)
-        with T("communication"):
-            hfs, hcol, hps = s.halo.exchange([s.fs, col, p_surf])
-        s.fs_all = np.concatenate([s.fs, hfs])
-        s.col_all = np.concatenate([col, hcol])
-        s.p_surf_all = np.concatenate([p_surf, hps])
-        s.near_surface = near_free_surface(s.kind_all, s.fs_all, s.ptr, s.idx, n)
+            p_surf = surface_pressure(normal, self.g, fs, weight, o.kind, n, rho0, depth)
+        with self.timers("communication"):
+            fs_all, col_all, p_surf_all = extend_with_halo(star.halo, [fs, rows.col, p_surf])
+        near_surface = near_free_surface(pr.kind, fs_all, pairs)
+        return SurfaceGeometry(rho, div_r, fs, L, normal, weight, div_u, grad_u_star, grad_c, fs_all, col_all,
+                               p_surf_all, near_surface)
+
+    def _wall_response(self, dt, star, t_wall, t_slide):
+        """Each boundary particle's response time (0: within the step): the fixed walls', and
+        the slides' faces while their slide moves (a slide at rest answers within the step); the
+        faces of a moving slide take the fluid's own tangential gradient if the case asks."""
+        pr = star.particles
+        moving = (pr.kind == SLIDE) & np.any(pr.v != 0.0, axis=1)
+        t_resp = np.where(moving, t_slide, np.where(pr.kind == WALL, t_wall, 0.0))
+        own_tangent = (moving & (self.case.slide_tangential_gradient == "fluid")).astype(np.int8)
+        return WallResponse(star.g_minus_a, t_resp, own_tangent, self.rho0, dt)
 
     def density_relaxation_alpha(self, dt):
         """Fraction of a density error the blend source removes in a step of ``dt``.
 
-        ``per_step`` (default): ``blend_alpha`` every step. Its velocity, about eps h alpha / dt
+        ``per_step`` (default): ``blend_alpha`` every step; its velocity, about eps h alpha / dt
         for a density error eps, grows as the step shrinks. ``time_scale``: ``min(dt / tau,
         blend_alpha)`` with the fixed time ``tau = solver.density_relaxation_time_factor *
-        sqrt(h / |g|)``, whose velocity eps h / tau does not. ``none``: 0.
-
-        Measured on Heinrich at 2 cm to 3 s with no safety valve (gauge RMS differences at
-        x = 3 / 4 / 5 m): ``time_scale`` against ``per_step`` at CFL 0.2 differ by 0.8 / 0.4 /
-        0.1 mm to 1.5 s and 5.5 / 2.1 / 1.5 mm to 3 s. Halving the step (CFL 0.1, dt_max 2.5 ms)
-        moves the gauges by 3.3 / 1.8 / 0.8 mm to 1.5 s with ``time_scale`` and 2.3 / 1.5 / 0.8 mm
-        with ``per_step``, and both halved-step runs go unstable at t = 2.2 s (spray, the step
-        collapsing below 1e-8 s). The density term is not what makes the splash depend on the
-        step, so the default stays ``per_step``. (Those runs predate the collision model; with it,
-        CFL 0.1 at 2 cm runs to 3 s, and its gauges differ from CFL 0.2 by 2.0 / 1.4 / 0.8 mm
-        RMS to 1.5 s and 8.2 / 2.3 / 1.7 mm to 3 s.)
-
-        The density term is not what makes the gauges depend on the step, nor the clamp or the
-        collisions; the slide faces' one-step response is (``solver.slide_response_cfl``,
-        :func:`isph_mpi.physics.ppe.extension_dp`). Heinrich at 2 cm to 1.5 s,
-        CFL 0.2 against 0.1, with the slide's velocity Verlet step and the one-step response
-        (gauge RMS differences at x = 3 / 4 / 5 m): 1.97 / 1.29 / 0.67 mm; without the negative-pressure clamp
-        1.71 / 0.95 / 0.49; without density relaxation (``none``) 3.40 / 1.71 / 0.70; without
-        the collision model 4.74 / 1.36 / 1.31 (and the CFL 0.1 run goes unstable at 1.39 s).
-        In each, the leading crest at x = 3 m is 0.15-0.29 cm lower at CFL 0.1.
-        """
+        sqrt(h / |g|)``, whose velocity eps h / tau does not. ``none``: 0. The default stays
+        ``per_step``: on Heinrich at 2 cm the density term is not what makes the gauges depend
+        on the step (docs/notes/density_relaxation.md)."""
         c = self.case
         if c.density_relaxation == "none":
             return 0.0
@@ -624,151 +701,168 @@ class Simulation:
         tau = c.density_relaxation_time_factor * math.sqrt(self.h / float(np.linalg.norm(self.g)))
         return min(dt / tau, c.blend_alpha)
 
-    def _solve_pressure(self, s, reordered):
-        """6. PPE rows of the owned fluid particles -> one PETSc solve for p^{n+1}."""
-        o, c, T = self.owned, self.case, self.timers
-        n, dt, rho0 = o.n_local, s.dt, self.rho0
-        with T("ppe_assembly"):
-            # each boundary particle's response time (0: one step): the fixed walls', and the
-            # slides' faces while their slide moves (a slide at rest answers within the step)
-            moving = (s.kind_all == SLIDE) & np.any(s.vs_all != 0.0, axis=1)
-            s.t_resp = np.where(moving, s.t_slide, np.where(s.kind_all == WALL, s.t_wall, 0.0))
-            # the faces of a moving slide take the fluid's own tangential gradient if the case asks
-            s.own_tangent = (moving & (c.slide_tangential_gradient == "fluid")).astype(np.int8)
-            div_u = s.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
-            neg_src = ppe_rhs_source(s.rho, s.rho_n, div_u, s.div_r, s.kind_all, s.near_surface, n, rho0, dt,
+    def _solve_pressure(self, dt, star, geo, rows, resp, rho_n, reordered):
+        """6. PPE rows of the owned fluid particles -> one PETSc solve: p^{n+1} of the owned
+        fluid (n_rows,). Records the iterations; a solve that does not converge ends the run."""
+        c, pr, pairs, rho0 = self.case, star.particles, star.pairs, self.rho0
+        o, n = self.owned, star.pairs.n_local
+        with self.timers("ppe_assembly"):
+            div_u = geo.div_u if c.ppe_source != "density_invariant" else np.zeros(n)
+            neg_src = ppe_rhs_source(geo.rho, rho_n, div_u, geo.div_r, pr.kind, geo.near_surface, n, rho0, dt,
                                      SOURCE_IDS[c.ppe_source], self.density_relaxation_alpha(dt))
-            rows, rhs = assemble_ppe(
-                s.xs_all, s.m_all, s.rho_c, s.kind_all, s.fs_all, s.col_all, s.p_surf_all, neg_src, s.g_minus_a,
-                s.vs_all, s.nw_all, dt, rho0 * (self.g - o.acc), s.weight, s.ptr, s.idx, n, s.pf, self.h, rho0,
-                s.t_resp, s.own_tangent, s.row_start)
-        with T("ppe_solve"):
-            p_fluid, its, reason = self.solver.solve(s.n_rows, rows, rhs, o.p[s.fluid], same_ordering=not reordered)
-            s.p = np.zeros(n)
-            # no tension: gauge pressure below 0 would pull particles together (tensile
-            # instability); an impact that rebounds made -14 kPa pockets and blew up without this
-            # before the collision model. With it, every quick validation case runs through
-            # with the clamp off as well (volume: Koshizuka & Oka -0.5 % against +0.9 %, Buchner
-            # -0.4 / -0.5 %, Lobovsky +0.2 / -0.0 %, 1 m x 2 m -0.9 / -0.9 %; Heinrich 2 cm
-            # gauges within 0.3 mm to 1.5 s), but the probes get noisier (Lobovsky p1 peak 16
-            # against 4.9, Buchner plateau 0.16 against 0.20), so the default stays on
-            if c.clamp_negative_pressure:
-                self.clamped += int(np.sum(p_fluid < 0.0))
-                p_fluid = np.maximum(p_fluid, 0.0)
-            s.p[s.fluid] = p_fluid
+            inputs = PPEInputs(geo.fs_all, geo.col_all, geo.p_surf_all, neg_src, rho0 * (self.g - o.acc), geo.weight,
+                               rows.row_start)
+            ppe_rows, rhs = assemble_ppe(pr, pairs, resp, inputs, self.h)
+        with self.timers("ppe_solve"):
+            fluid = o.kind == FLUID
+            p_fluid, its, reason = self.solver.solve(rows.n_rows, ppe_rows, rhs, o.p[fluid], same_ordering=not reordered)
         self.ppe_iterations.append(its)
         if reason < 0:
             raise RunFailure("ppe", f"PPE did not converge (PETSc reason {reason}, {its} iterations) "
                              f"at step {self.step_count + 1}, t = {self.t + dt:.6g} s")
+        return p_fluid
 
-    def _correct(self, s):
-        """7. u^{n+1} = u* - dt grad p / rho0, r^{n+1} = r^n + dt (u^{n+1} + u^n)/2; boundary
-        pressures and the fluid force on each slide."""
-        o, c, T = self.owned, self.case, self.timers
-        n, dt, rho0 = o.n_local, s.dt, self.rho0
-        with T("communication"):
-            (hp,) = s.halo.exchange([s.p])
-        s.p_all = np.concatenate([s.p, hp])
-        with T("corrector"):
-            gp = pressure_gradient(s.xs_all, s.m_all, s.rho_c, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all,
-                                   dt, s.L, s.ptr, s.idx, n, s.pf, rho0,
-                                   GRADIENT_IDS[c.pressure_gradient], s.near_surface, self.dx, s.t_resp,
-                                   s.own_tangent)
-            s.v_new = s.v_star.copy()
-            s.v_new[s.fluid] -= dt * gp[s.fluid] / rho0
-            s.x_new = o.x.copy()
-            s.x_new[s.fluid] += 0.5 * dt * (s.v_new[s.fluid] + o.v[s.fluid])
-            self.last_pressure_field = (s.x_new.copy(), s.p, gp)
-            s.p = boundary_pressure(s.xs_all, s.p_all, s.kind_all, s.g_minus_a, s.vs_all, s.nw_all, dt, s.ptr, s.idx,
-                                    n, s.pw, rho0, s.t_resp, s.own_tangent)
-            for sel, _, _ in s.slide_moves:
-                s.x_new[sel] = s.x_star[sel]
-                s.v_new[sel] = s.v_star[sel]
-        if self.slides:
-            with T("slide"):
-                lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
-                for k, motion in enumerate(self.slides):
-                    t_resp = s.t_slide if motion.state.v != 0.0 else 0.0
-                    own = c.slide_tangential_gradient == "fluid" and motion.state.v != 0.0
-                    f = body_pressure_force(motion, s.xs_all, s.p_all, s.vs_all, s.kind_all, self, dt, lo, hi, t_resp,
-                                            s.g_minus_a, own)
-                    self.slide_force[k] = tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM))
+    def _clamp(self, p_fluid, counters):
+        """6b. No tension (``solver.clamp_negative_pressure``, on by default): gauge pressure
+        below 0 would pull particles together (tensile instability); clamped to 0, counted in
+        ``counters.clamped``. Every quick validation case also runs through with it off, but
+        the probes get noisier (docs/notes/pressure_clamp.md)."""
+        if not self.case.clamp_negative_pressure:
+            return p_fluid
+        counters.clamped += int(np.sum(p_fluid < 0.0))
+        return np.maximum(p_fluid, 0.0)
 
-    def _shift(self, s):
-        """8. Fickian shifting of r^{n+1}, with a Taylor correction of u^{n+1}."""
+    def _pressure_with_halo(self, star, fluid, p_fluid):
+        """7a. The owned pressure (fluid from the solve, 0 on boundary particles) with its halo."""
+        p = np.zeros(len(fluid))
+        p[fluid] = p_fluid
+        with self.timers("communication"):
+            (p_all,) = extend_with_halo(star.halo, [p])
+        return p_all
+
+    def _correct(self, dt, star, geo, resp, p_all, v_star, fluid, moves):
+        """7. u^{n+1} = u* - dt grad p / rho0, r^{n+1} = r^n + dt (u^{n+1} + u^n)/2 for the fluid;
+        the slides keep r*, u*. Returns r^{n+1}, u^{n+1} (owned) and the pressure field the
+        probes read (:mod:`isph_mpi.simulation.monitors`): the owned positions before shifting
+        (the slides' at r^n), their pressure and the corrector's grad p."""
+        c, pr, pairs, rho0 = self.case, star.particles, star.pairs, self.rho0
+        o, n = self.owned, star.pairs.n_local
+        with self.timers("corrector"):
+            gp = pressure_gradient(pr, p_all, pairs, resp, geo.L, GRADIENT_IDS[c.pressure_gradient], geo.near_surface,
+                                   self.dx)
+            v_new = v_star.copy()
+            v_new[fluid] -= dt * gp[fluid] / rho0
+            x_new = o.x.copy()
+            x_new[fluid] += 0.5 * dt * (v_new[fluid] + o.v[fluid])
+            probe_field = (x_new.copy(), p_all[:n], gp)
+            x_star = pr.x[:n]
+            for move in moves:
+                x_new[move.sel] = x_star[move.sel]
+                v_new[move.sel] = v_star[move.sel]
+        return x_new, v_new, probe_field
+
+    def _boundary_pressure(self, star, resp, p_all):
+        """7b. The owned pressure to keep: the fluid's, and on each boundary particle the
+        Shepard average of its fluid neighbours' pressure extended into the wall
+        (:func:`isph_mpi.physics.ppe.boundary_pressure`)."""
+        pr, pairs = star.particles, star.pairs
+        with self.timers("corrector"):
+            return boundary_pressure(pr, p_all, pairs, resp)
+
+    def _slide_forces(self, dt, star, p_all, t_slide):
+        """7c. The fluid's pressure force (N per m of width) on each slide, summed over the ranks
+        (:func:`isph_mpi.simulation.slide.body_pressure_force`)."""
+        if not self.slides:
+            return self.slide_force
+        c, pr = self.case, star.particles
+        forces = []
+        with self.timers("slide"):
+            lo, hi = self.cuts[self.rank], self.cuts[self.rank + 1]
+            for motion in self.slides:
+                moving = motion.state.v != 0.0
+                f = body_pressure_force(motion, c, pr, p_all, star.g_minus_a, dt, (lo, hi), t_slide if moving else 0.0,
+                                        c.slide_tangential_gradient == "fluid" and moving)
+                forces.append(tuple(self.comm.allreduce(np.asarray(f), op=MPI.SUM)))
+        return forces
+
+    def _shift(self, dt, star, geo, x_new, v_new):
+        """8. Fickian shifting of r^{n+1} with a Taylor correction of u^{n+1}, in place."""
         c = self.case
         if c.shifting_coefficient <= 0:
             return
-        n = self.owned.n_local
+        pr, pairs = star.particles, star.pairs
         with self.timers("shifting"):
-            dr = shifting_displacement(s.grad_c, s.v_new, s.kind_all, s.near_surface, s.normal, n, self.h, self.dx,
-                                       s.dt, c.shifting_coefficient, c.shifting_max_fraction, s.xs_all, s.nw_all, s.ptr,
-                                       s.idx, c.shifting_surface == "tangential")
-            s.x_new += dr
-            s.v_new += np.einsum("iab,ib->ia", s.grad_u_star, dr)
+            settings = Shifting(c.shifting_coefficient, c.shifting_max_fraction, c.shifting_surface == "tangential")
+            dr = shifting_displacement(pr, pairs, geo.grad_c, v_new, geo.near_surface, geo.normal, self.h, self.dx, dt,
+                                       settings)
+            x_new += dr
+            v_new += np.einsum("iab,ib->ia", geo.grad_u_star, dr)
 
-    def _keep_out_of_walls(self, s):
+    def _keep_out_of_walls(self, dt, star, x_new, v_new, counters):
         """8b. The kinematic wall condition (``solver.wall_no_penetration``, see
         :mod:`isph_mpi.physics.no_penetration`): fluid closer than dx to a boundary particle
-        loses its approaching normal velocity and displacement; counted."""
+        loses its approaching normal velocity and displacement, in place; counted in
+        ``counters.no_penetration``."""
         if not self.case.wall_no_penetration:
             return
+        pr, pairs = star.particles, star.pairs
         with self.timers("corrector"):
-            self.no_penetration += remove_wall_approach(self.owned.x, s.x_new, s.v_new, s.xs_all, s.vs_all,
-                                                        s.kind_all, s.nw_all, s.ptr, s.idx, self.owned.n_local,
-                                                        self.dx, s.dt)
+            counters.no_penetration += remove_wall_approach(self.owned.x, x_new, v_new, pr, pairs, self.dx, dt)
 
-    def _detect_and_guard(self, s):
-        """9. Detectors, always on: fluid behind a wall line or inside a slide (``wall_crossings``)
-        and fluid faster than ``case.fast_speed`` (``fast_particle_steps``). The safety valves
-        (``solver.push_out``, ``solver.max_speed_m_s``), off unless a case asks, act on what the
-        detectors find; every action is counted in summary.json."""
+    def _detect_and_guard(self, fluid, rho_wall_n, x_new, v_new, counters):
+        """9. Detectors, always on: fluid behind a wall line or inside a slide
+        (``counters.wall_crossings``) and fluid faster than ``case.fast_speed``
+        (``counters.fast_steps``). The safety valves (``solver.push_out``,
+        ``solver.max_speed_m_s``), off unless a case asks, act on what the detectors find, in
+        place; every action is counted."""
         c = self.case
         with self.timers("detectors"):
-            near_wall = s.fluid & (s.rho_wall_n > 0)  # a boundary particle within 2h at r^n
+            near_wall = fluid & (rho_wall_n > 0)  # a boundary particle within 2h at r^n
             if near_wall.any():
-                d = geometry.signed_wall_distance(s.x_new[near_wall], c.walls)
-                self.wall_crossings += int(np.sum(d < 0.0))
+                d = geometry.signed_wall_distance(x_new[near_wall], c.walls)
+                counters.wall_crossings += int(np.sum(d < 0.0))
                 if c.push_out:
                     # no water more than dx/4 behind a wall line (see geometry.push_out_of_walls)
-                    xn, vn, moved = geometry.push_out_of_walls(s.x_new[near_wall], s.v_new[near_wall], c.walls,
+                    xn, vn, moved = geometry.push_out_of_walls(x_new[near_wall], v_new[near_wall], c.walls,
                                                                0.25 * self.dx, 0.25 * self.dx, distance=d)
-                    s.x_new[near_wall], s.v_new[near_wall] = xn, vn
-                    self.pushed_out += int(moved.sum())
+                    x_new[near_wall], v_new[near_wall] = xn, vn
+                    counters.pushed_out += int(moved.sum())
             for motion in self.slides:
                 st = motion.state
                 poly = motion.polygon + st.s * motion.t_hat
                 lo, hi = poly.min(axis=0), poly.max(axis=0)
-                near = s.fluid & np.all((s.x_new >= lo) & (s.x_new <= hi), axis=1)
+                near = fluid & np.all((x_new >= lo) & (x_new <= hi), axis=1)
                 if not near.any():
                     continue
-                self.wall_crossings += int(np.sum(geometry.inside_polygon(s.x_new[near], poly)))
+                counters.wall_crossings += int(np.sum(geometry.inside_polygon(x_new[near], poly)))
                 if c.push_out:
                     # no water inside a slide (see geometry.push_out_of_polygon)
-                    xn, vn, moved = geometry.push_out_of_polygon(s.x_new[near], s.v_new[near], poly,
+                    xn, vn, moved = geometry.push_out_of_polygon(x_new[near], v_new[near], poly,
                                                                  st.v * motion.t_hat, 0.5 * self.dx)
-                    s.x_new[near], s.v_new[near] = xn, vn
-                    self.pushed_out += int(moved.sum())
-            speed = np.hypot(s.v_new[:, 0], s.v_new[:, 1])
-            self.fast_steps += int(np.sum(s.fluid & (speed > self.fast_speed)))
+                    x_new[near], v_new[near] = xn, vn
+                    counters.pushed_out += int(moved.sum())
+            speed = np.hypot(v_new[:, 0], v_new[:, 1])
+            counters.fast_steps += int(np.sum(fluid & (speed > self.fast_speed)))
             if c.max_speed_m_s > 0:
-                # safety valve for spray: a fluid particle faster than solver.max_speed_m_s is
-                # slowed to it (counted in summary.json as speed_limited_particle_steps)
-                fast = s.fluid & (speed > c.max_speed_m_s)
+                # the spray valve: a fluid particle faster than solver.max_speed_m_s is slowed to it
+                fast = fluid & (speed > c.max_speed_m_s)
                 if fast.any():
-                    s.v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
-                    self.speed_limited += int(fast.sum())
+                    v_new[fast] *= (c.max_speed_m_s / speed[fast])[:, None]
+                    counters.speed_limited += int(fast.sum())
 
-    def _commit(self, s):
-        """10. The new state becomes the owned state; the clock moves on."""
+    def _commit(self, dt, fluid, x_new, v_new, p_new, rho_new, fs_new):
+        """10. The new state becomes the owned state (the fluid's acceleration from its velocity
+        change); the clock moves on."""
         o = self.owned
-        acc = np.where(s.fluid[:, None], (s.v_new - o.v) / s.dt, o.acc)
-        o.replace([s.x_new, s.v_new, acc, o.m, s.p, s.rho, o.kind, o.gid, s.fs, o.nw, o.body])
-        self.t += s.dt
+        acc = np.where(fluid[:, None], (v_new - o.v) / dt, o.acc)
+        o.replace([x_new, v_new, acc, o.m, p_new, rho_new, o.kind, o.gid, fs_new, o.nw, o.body])
+        self.t += dt
         self.step_count += 1
 
     # ---------------------------------------------------------------------------------------
-    def _check_health(self):
+    def check_health(self):
+        """End the run (:class:`RunFailure`, on every rank) if a position, velocity or pressure is
+        not finite, or a particle has left ``domain.box_m``."""
         o = self.owned
         x0, x1, y0, y1 = self.case.domain_box_m
         bad = 0
@@ -868,5 +962,6 @@ class Simulation:
         return self.comm.allreduce(area), self.comm.allreduce(drops)
 
     def total_mass(self):
+        """The fluid's mass over all ranks, kg per m of width."""
         o = self.owned
         return self.comm.allreduce(float(np.sum(o.m[o.kind == FLUID])))
