@@ -434,3 +434,25 @@ def test_bench_refuses_a_bad_case(tmp_path):
     r = run_isph(["bench", "--case", path, "--end-time", "0.01", "-ppe_ksp_type", "cg"], cwd=tmp_path, timeout=120)
     _refused(r, "time.cfl")
     assert r.stderr.count("\n") == 1, r.stderr
+
+
+@pytest.mark.serial
+@pytest.mark.parametrize("cmd,key", [(["bench", "--sizes", "many"], "--sizes"), (["bench", "--end-time", "-1"], "--end-time")])
+def test_bench_usage_error_is_one_line_on_two_ranks(tmp_path, cmd, key):
+    r = run_isph(cmd, ranks=2, cwd=tmp_path, timeout=120)
+    _refused(r, key)
+    assert r.stdout == ""
+
+
+@pytest.mark.serial
+def test_potential_flow_refusal_is_one_line(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-m", "isph_mpi.potential_flow", tmp_path / "nope.toml", "--out", tmp_path / "o"],
+                       env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("isph_mpi.potential_flow: error: case file") and "not found" in r.stderr
+    assert not (tmp_path / "o").exists()

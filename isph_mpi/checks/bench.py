@@ -17,14 +17,13 @@ processor model.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
 import time
 from pathlib import Path
 
-from ..cmdline import split_petsc_options
+from ..cmdline import OneLineParser, split_petsc_options
 from ..host import machine
 
 
@@ -39,11 +38,14 @@ def main(argv=None):
     ``argv`` the arguments after ``bench`` (default ``sys.argv[1:]``), PETSc options among them.
     Prints the figures on rank 0, writes the JSON file there and returns 0."""
     ours, petsc_args = split_petsc_options(list(sys.argv[1:] if argv is None else argv))
-    p = argparse.ArgumentParser(
+    from mpi4py import MPI  # cli.main has started MPI: the parser's one-line errors come from rank 0
+
+    p = OneLineParser(
         prog="python -m isph_mpi bench",
         description="Benchmark: the dam break at about 20k and 100k particles on the ranks this was started with, "
                     "or with --case and --end-time the time to solution of any case. Any -ppe_... or other PETSc "
                     "option is passed to PETSc.")
+    p.rank = MPI.COMM_WORLD.Get_rank()
     p.add_argument("--sizes", type=int, nargs="+", default=[20000, 100000],
                    help="the particle counts to run the dam break at (default 20000 100000)")
     p.add_argument("--steps", type=int, default=40, help="timed steps per size")

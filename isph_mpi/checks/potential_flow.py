@@ -42,7 +42,6 @@ changes the gauges by less than 0.05 mm.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -267,9 +266,10 @@ def main(argv=None):
     """``python -m isph_mpi.potential_flow CASE`` (module docstring): writes the reference's
     ``gauges.csv`` and ``potential_flow.json``; returns 0, or 2 when the case cannot be read or
     the reference cannot be set up for it (:func:`from_case`)."""
+    from ..cmdline import OneLineParser, fail
     from ..model.case import CaseError, load_case
 
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="python -m isph_mpi.potential_flow",
         description="Linear potential-flow reference for a thin rigid slide on an incline: an independent check of "
                     "the ISPH solution, from the case file and the slide's kinematics only. Writes OUT/gauges.csv "
@@ -284,13 +284,13 @@ def main(argv=None):
     p.add_argument("--layers", type=int, default=16,
                    help="the mesh's layers from the bottom to the still surface (default 16)")
     p.add_argument("--dt", type=float, default=0.001, help="the RK4 time step in s (default 0.001)")
+    p.label = "isph_mpi.potential_flow"
     args = p.parse_args(argv)
     try:
         case = load_case(args.case)
         model = from_case(case, args.dx, args.layers)
     except (CaseError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        fail(p.label, str(exc))
     t_end = args.end_time if args.end_time is not None else case.end_s
     names = [gauge.name for gauge in case.gauges]
     t, eta = model.run(t_end, args.dt, [gauge.x_m for gauge in case.gauges], g=-case.gravity_m_s2[1],
