@@ -27,10 +27,13 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 from mpi4py import MPI
 
+from ..io.checkpoint import read_marker, read_rank
 from ..model import geometry
+from ..model.wave import crest_particles, elevation, velocity
 from ..parallel.decomposition import Halo, balanced_cuts, imbalance, migrate
 from ..physics.collision import collision_velocity_change
 from ..physics.density import density_geometry, density_split, near_free_surface
+from ..physics.indicator import wet_points
 from ..physics.bundles import Pairs, Particles, PPEInputs, WallResponse
 from ..physics.kernels import KERNEL_IDS, lattice_kernel_sum, w
 from ..physics.kinds import FLUID, SLIDE, WALL
@@ -40,7 +43,7 @@ from ..physics.ppe import SOURCE_IDS, assemble_ppe, boundary_pressure, ppe_rhs_s
 from ..physics.pressure_gradient import GRADIENT_IDS, pressure_gradient, velocity_gradient
 from ..physics.shifting import Shifting, shifting_displacement
 from ..physics.viscosity import eddy_viscosity, viscous_acceleration
-from .slide import body_pressure_force
+from .slide import SlideMotion, SlideState, body_pressure_force
 
 #: per-particle state carried by migration and checkpoints
 STATE = ("x", "v", "acc", "m", "p", "rho", "kind", "gid", "fs", "nw", "body")
@@ -233,8 +236,6 @@ def generate_particles(case, window=(-np.inf, np.inf)):
                                      window=window)
     wave = case.initial_wave
     if wave is not None:  # the crest above the still level, on the lattice of the water box under it
-        from ..model.wave import crest_particles
-
         fluid = np.concatenate([fluid, crest_particles(wave, case.walls, dx, window)])
     fluid = geometry.remove_close(fluid, walls, 0.5 * dx)
     parts = [fluid, walls] + slide_pts
@@ -277,7 +278,7 @@ class Simulation:
     """State and time stepping of one run on one communicator."""
 
     def __init__(self, case, comm=MPI.COMM_WORLD, solver=None):
-        from ..parallel.ppe_solver import PPESolver
+        from ..parallel.ppe_solver import PPESolver  # imports petsc4py, which the caller initialises first
 
         self.case = case
         self.comm = comm
@@ -309,8 +310,6 @@ class Simulation:
         self.x_range = (case.domain_box_m[0], case.domain_box_m[1])
         self.cuts = None
         self.owned = None
-        from .slide import SlideMotion
-
         self.slides = [SlideMotion(sl, self.g) for sl in case.slides]
         self.slide_force = [(0.0, 0.0) for _ in case.slides]
         # the owned particles' positions r^{n+1} (before shifting), p^{n+1} and the corrector's
@@ -348,8 +347,6 @@ class Simulation:
             v0 = np.zeros_like(x)
             wave = self.case.initial_wave
             if wave is not None:  # the solitary wave's velocity, hydrostatic under its surface
-                from ..model.wave import elevation, velocity
-
                 fl = kind == FLUID
                 top = wave.still_level_m + elevation(wave, x[fl, 0])
                 p0[fl] = np.maximum(p0[fl], self.rho0 * gmag * (top - x[fl, 1]))
@@ -363,7 +360,7 @@ class Simulation:
         boxes' lattice (column by column, from the boxes alone: O(sqrt N)); the slabs are then
         cut by work (:meth:`_owned_from`). The outer ranks reach to infinity."""
         cols, rows = [], []
-        for box in [w.box_m for w in self.case.water] + (
+        for box in [water.box_m for water in self.case.water] + (
                 [self.case.initial_wave.water_box_m] if self.case.initial_wave is not None else []):
             x0, x1, y0, y1 = box
             cols.append(geometry.lattice_columns(x0, x1, self.dx))
@@ -408,9 +405,6 @@ class Simulation:
     def restore(self, folder):
         """Continue from checkpoint ``folder`` (instead of :meth:`initialise`), on the same or a
         different number of ranks."""
-        from ..io.checkpoint import read_marker, read_rank
-        from .slide import SlideState
-
         with self.timers("startup"):
             info = read_marker(folder)
             g = info["simulation"]
@@ -939,8 +933,6 @@ class Simulation:
         1/2, and the own square of each drop outside that region), and the number of those
         drops (fluid particles whose own indicator is below 1/2). Each rank rasters its own
         slab, with a halo wide enough for the drops' squares and their own indicator."""
-        from ..physics.indicator import wet_points
-
         x_all, m_all, k_all = self.with_halo(width=2.0 * self.h + self.dx)
         fl = k_all == FLUID
         area, drops = 0.0, 0
