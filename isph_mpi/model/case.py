@@ -143,6 +143,7 @@ class Case:
     gauge_interval_s: float = 0.01
     probes: tuple = ()
     probe_interval_s: float = 0.001
+    probe_patch_m: float = 0.0  # [probes] patch_m: the wall sensors' diameter, 0 for point probes only
     slides: tuple = ()
     runup_beach_m: tuple | None = None  # ((x0, y0), (x1, y1)): the beach line, water's edge searched along it
     initial_wave: InitialWave | None = None  # [initial_wave]: a solitary wave at the start
@@ -154,6 +155,7 @@ class Case:
     wall_response_cfl: float = 0.0  # solver.wall_response_cfl (physics.ppe.extension_dp)
     slide_response_cfl: float = 0.2  # solver.slide_response_cfl (physics.ppe.extension_dp)
     slide_tangential_gradient: str = "slide"  # solver.slide_tangential_gradient (physics.ppe.neumann_dp)
+    boundary_pressure: str = "extension"  # solver.boundary_pressure (physics.ppe.assemble_ppe)
     shifting_surface: str = "tangential"  # solver.shifting_surface (physics.shifting)
     realisation: int = 0  # --realisation (solver.realisation_offset): 0 is the lattice as built
     #: the files the case names (points_file, polygon_file, table_file): (the name as the case gives
@@ -264,7 +266,8 @@ def _range(lo, hi, ends="[]"):
 
 
 def _one_of(*values):
-    return _rule(" or ".join(f'"{v}"' for v in values), lambda v: v in values)
+    names = [f'"{v}"' for v in values]
+    return _rule(" or ".join([", ".join(names[:-1]), names[-1]] if len(names) > 2 else names), lambda v: v in values)
 
 
 def _length(n, what="numbers"):
@@ -295,7 +298,8 @@ SECTION_DOCS = {
     "slides": "Rigid slides (one [[slides]] block each): the outline, its density and how it moves.",
     "initial_wave": "An optional solitary wave on the still water at the start (isph_mpi.model.wave).",
     "gauges": "Free-surface gauges, written to gauges.csv during the run.",
-    "probes": "Pressure probes, written to pressure.csv during the run.",
+    "probes": "Pressure probes, written to pressure.csv during the run, and wall sensors (patch_m > 0), written "
+              "to sensors.csv.",
     "runup": "The beach line along which the water's edge is tracked, written to runup.csv.",
     "output": "What the run writes besides its series.",
     "checkpoint": "Checkpoints that a run can be continued from with --restart.",
@@ -449,6 +453,15 @@ SCHEMA = {
                                          "The pressure gradient assumed along a moving slide's faces: the slide "
                                          "frame's hydrostatic one, or rho0 (g - a) with each fluid particle's own "
                                          "lagged acceleration a."),
+        "boundary_pressure": Key(str, "extension", _one_of("extension", "solved"),
+                                 "\"extension\" (each fluid-boundary pair extends the fluid's pressure into the wall) "
+                                 "or \"solved\" (wall and slide particles are PPE unknowns)",
+                                 "How walls and slides get their pressure: \"extension\", each fluid-boundary pair "
+                                 "of the PPE extends the fluid particle's pressure into the wall by the Neumann "
+                                 "condition and the boundary particles report the Shepard average of it; "
+                                 "\"solved\", every boundary particle with fluid within 2h is an unknown of the PPE "
+                                 "tied to the Neumann extension of its fluid neighbours, and the fluid reads its "
+                                 "solved pressure (docs/method.md, section 5)."),
         "fast_speed_m_s": Key(float, 0.0, _nonneg,
                               "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
                               "or 0 for 2 sqrt(g H) of the tallest water box",
@@ -476,6 +489,13 @@ SCHEMA = {
         "points_m": Key(dict, {}, None, "a table name = [x, y] in m",
                         "The probes as name = [x, y], on a wall line or in the water: the pressure there is "
                         "written to pressure.csv."),
+        "patch_m": Key(float, 0.0, _nonneg,
+                       "the sensors' diameter in m (at most the wall segment they sit on), or 0 for point probes only",
+                       "One diameter for every probe: with patch_m > 0 each probe is also a wall sensor, which must "
+                       "sit on a fixed wall line (within one spacing) with its patch on one segment of it, and "
+                       "reads the mean pressure of the first row of wall particles over the patch (at least the "
+                       "nearest one), written to sensors.csv as <name>_sensor_Pa at the probes' sampling times "
+                       "(isph_mpi.simulation.monitors); 0 writes pressure.csv alone."),
     },
     "output": {
         "vtk": Key(bool, True, None, "true or false",
@@ -603,10 +623,11 @@ ARRAY_SCHEMA = {
         "terminal_velocity_m_s": Key(float, 0.0, _nonneg, "u_t > 0 in m/s for motion = \"lncosh\"",
                                      "With motion = \"lncosh\", the terminal velocity u_t of the law."),
         "table_file": Key(str, "", None, "a two-column file (t in s, s in m), relative to the case file",
-                          "With motion = \"table\", the displacement table from a file of columns t in s and s in "
-                          "table_scale units (further columns ignored), relative to the case file.", unit="s, m"),
+                          "With motion = \"table\", the displacement table from a file of columns t and s, s times "
+                          "table_scale in m (further columns ignored), relative to the case file.", unit="s, m"),
         "table_s_m": Key(list, [], None, "a list of [t, s] pairs",
-                         "With motion = \"table\", the displacement table inline, [[t, s], ...] with increasing t.",
+                         "With motion = \"table\", the displacement table inline, [[t, s], ...] with t increasing and "
+                         "s times table_scale in m.",
                          unit="s, m"),
         "table_scale": Key(float, 1.0, _pos, "a factor turning the table's displacement into m",
                            "The factor that turns the table's displacement into m (0.001 for mm).", unit="m per unit"),
@@ -1065,11 +1086,12 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         collision_distance=s["collision_distance"], collision_restitution=s["collision_restitution"],
         artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         wall_response_cfl=s["wall_response_cfl"], slide_response_cfl=s["slide_response_cfl"],
-        slide_tangential_gradient=s["slide_tangential_gradient"],
+        slide_tangential_gradient=s["slide_tangential_gradient"], boundary_pressure=s["boundary_pressure"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],
-        probes=tuple(probes), probe_interval_s=sec["probes"]["interval_s"], vtk_enabled=sec["output"]["vtk"],
+        probes=tuple(probes), probe_interval_s=sec["probes"]["interval_s"],
+        probe_patch_m=sec["probes"]["patch_m"], vtk_enabled=sec["output"]["vtk"],
         slides=tuple(slides), runup_beach_m=beach, initial_wave=wave,
         checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
         checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
@@ -1163,15 +1185,55 @@ def _check_geometry(case: Case) -> None:
         raise CaseError(f"particles.spacing_m: {dx} m is too coarse for a {width} m domain; lower it")
 
 
+class SensorSite(NamedTuple):
+    """Where a wall sensor sits (:func:`sensor_site`): the wall segment from ``a`` to ``b`` nearest
+    to the probe point, its unit ``tangent`` (a to b) and unit ``normal`` into the water, its
+    ``length``, the probe's position ``s`` along it from ``a`` (the foot of the perpendicular,
+    clipped to the segment) and ``distance`` from it (m)."""
+
+    wall: str
+    a: tuple
+    b: tuple
+    tangent: tuple
+    normal: tuple
+    length: float
+    s: float
+    distance: float
+
+
+def sensor_site(point, walls) -> SensorSite | None:
+    """The wall segment a sensor at ``point`` sits on: the nearest segment of all wall lines
+    (the first of equals); None without walls."""
+    import numpy as np
+
+    p = np.asarray(point, dtype=float)
+    best = None
+    for wall in walls:
+        pts = np.asarray(wall.points_m, dtype=float)
+        for k in range(len(pts) - 1):
+            a, b = pts[k], pts[k + 1]
+            length = float(np.linalg.norm(b - a))
+            t = (b - a) / length
+            n = np.array([-t[1], t[0]]) if wall.fluid_side == "left" else np.array([t[1], -t[0]])
+            s = float(np.clip((p - a) @ t, 0.0, length))
+            dist = float(np.linalg.norm(p - (a + s * t)))
+            if best is None or dist < best.distance - 1e-12:
+                best = SensorSite(wall.name, *(tuple(float(v) for v in u) for u in (a, b, t, n)), length, s, dist)
+    return best
+
+
 def _check_probes(case: Case) -> None:
     """A probe must lie in the domain, on the fluid side of (or on) every wall line and outside
-    every slide at its start position."""
+    every slide at its start position. With ``probes.patch_m > 0`` (wall sensors) each probe must
+    also sit on a wall line (within one spacing of its nearest segment), and its patch must lie on
+    that segment: no longer than it, and not reaching past either end."""
     import numpy as np
 
     from .geometry import inside_polygon, signed_wall_distance
 
     x0, x1, y0, y1 = case.domain_box_m
     tol = 1e-6 * case.spacing_m
+    patch = case.probe_patch_m
     for pr in case.probes:
         x, y = pr.point_m
         if not (x0 < x < x1 and y0 < y < y1):
@@ -1184,3 +1246,18 @@ def _check_probes(case: Case) -> None:
             if inside_polygon(np.array([pr.point_m]), sl.polygon_m)[0]:
                 raise CaseError(f"probes.points_m.{pr.name}: {list(pr.point_m)} lies inside slide {sl.name}; "
                                 "move the probe")
+        if patch <= 0:
+            continue
+        site = sensor_site(pr.point_m, case.walls)
+        if site is None or site.distance > case.spacing_m + tol:
+            off = "there are no walls" if site is None else f"it lies {site.distance:.3g} m off every wall line"
+            raise CaseError(f"probes.points_m.{pr.name}: a wall sensor (probes.patch_m = {patch:g} m) must sit on a "
+                            f"wall line, and {off}; move the probe onto a wall or set probes.patch_m = 0")
+        if patch > site.length + tol:
+            raise CaseError(f"probes.patch_m: the {patch:g} m sensor patch of probe {pr.name} is larger than the wall "
+                            f"segment it sits on ({site.wall}, {site.length:.6g} m long); lower probes.patch_m")
+        past = max(0.5 * patch - site.s, site.s + 0.5 * patch - site.length)
+        if past > tol:
+            raise CaseError(f"probes.patch_m: the {patch:g} m sensor patch of probe {pr.name} reaches {past:.3g} m past "
+                            f"the end of its wall segment ({site.wall}, from {list(site.a)} to {list(site.b)}); "
+                            "move the probe or lower probes.patch_m")
