@@ -19,6 +19,14 @@ what the experiments are known for:
   impact peak (the largest P over 2.3 <= T <= 3.2; measured 2.84 at 2.45); p3 (z = 30 mm) the
   same way (measured 1.52 at 2.77).
 
+The measures the peers report (issue 33; docs/notes/wall_pressure_measurement.md): Lobovsky p1's
+impulse, the integral of P over 2.3 <= T <= 3.2 (measured 1.07); Buchner's first maximum over
+2.5 <= T <= 3.2 (the digitized curve: 0.69) and the time-weighted mean over 3 <= T <= 5 (0.55).
+They are taken of the series as written (``probes``) and box-filtered over 0.01 in T
+(``probes_filtered``, as De Courcy et al. 2024 and TrixiParticles sample), and, where the run has
+wall sensors (``probes.patch_m > 0``: ``sensors.csv``), of the sensors alike (``sensors``,
+``sensors_filtered``); ``sampling`` gives each series' median sample spacing in T.
+
 The same measures are applied to the digitized experimental curve, so the JSON holds both.
 Writes ``pressure.json`` and a PNG (model and experiment per probe) into the output folder.
 """
@@ -31,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from common import DATA, ArgumentParser, fail, guarded, load_summary, pyplot, run_folder
-from isph_mpi.checks.analysis import read_series
+from isph_mpi.checks.analysis import box_filter, impulse, read_series, time_mean
 
 REF = DATA / "dam_break_2d_3d_reference"
 
@@ -44,12 +52,15 @@ EXPERIMENTS = {
             "impact_time": ("first_above", 0.35, None),
             "second_peak": ("max", (5.0, 7.0), 0.88),
             "plateau_after_impact": ("mean_after", (0.35, 0.11, 0.26), 0.687),
+            "first_max": ("max", (2.5, 3.2), 0.69),
+            "mean_3_5": ("time_mean", (3.0, 5.0), 0.55),
         }),
     },
     "lobovsky": {
         "p1": ("lobovsky_2014_pressure_p1.txt", {
             "first_rise": ("first_above", 0.5, 2.43),
             "peak": ("max", (2.3, 3.2), 2.84),
+            "impulse": ("impulse", (2.3, 3.2), 1.07),
         }),
         "p3": ("lobovsky_2014_pressure_p3.txt", {
             "first_rise": ("first_above", 0.5, None),
@@ -62,10 +73,23 @@ EXPERIMENTS = {
 }
 
 
+#: the box filter's width in T = t sqrt(g/H), the peers' sampling interval
+FILTER_T = 0.01
+#: the series of a run that are measured: name -> (file, column suffix, box-filtered)
+SERIES = {"probes": ("pressure.csv", "_Pa", False), "probes_filtered": ("pressure.csv", "_Pa", True),
+          "sensors": ("sensors.csv", "_sensor_Pa", False), "sensors_filtered": ("sensors.csv", "_sensor_Pa", True)}
+
+
 def measure(T, P, kind, arg):
     """One measure of a series: ``mean`` or ``max`` over a T window (max returns (value, T)),
     ``first_above`` the first T where P exceeds a level (NaN if never), ``mean_after`` (level,
-    a, b) the mean over a T window from a to b after the series first exceeds the level."""
+    a, b) the mean over a T window from a to b after the series first exceeds the level;
+    ``impulse`` the integral and ``time_mean`` the time-weighted mean over a T window
+    (:mod:`isph_mpi.checks.analysis`)."""
+    if kind == "impulse":
+        return impulse(T, P, *arg)
+    if kind == "time_mean":
+        return time_mean(T, P, *arg)
     if kind == "first_above":
         above = np.flatnonzero(P > arg)
         return float(T[above[0]]) if len(above) else float("nan")
@@ -103,48 +127,63 @@ def main():
     H = max(w["box_m"][3] - w["box_m"][2] for w in case["water"])
     rho = case.get("fluid", {}).get("density_kg_m3", 1000.0)
     g = float(np.hypot(*case.get("fluid", {}).get("gravity_m_s2", [0.0, -9.81])))
-    names, rows = read_series(out / "pressure.csv")
-    data = dict(zip(names, rows.T))
-    T = data["time_s"] * np.sqrt(g / H)
     result = {"case": summary["case"], "experiment": exp, "H_m": H, "spacing_m": summary["spacing_m"],
-              "H_over_dx": H / summary["spacing_m"], "probes": {}}
+              "H_over_dx": H / summary["spacing_m"], "filter_T": FILTER_T,
+              "sensor_patch_m": case.get("probes", {}).get("patch_m", 0.0), "sampling": {}}
     series = {}
-    for probe, (fname, measures) in EXPERIMENTS[exp].items():
-        col = f"{probe}_Pa"
-        if col not in data:
+    for what, (csv, suffix, filtered) in SERIES.items():
+        if not (out / csv).is_file():
             continue
-        P = data[col] / (rho * g * H)
-        ref = np.loadtxt(REF / fname)
-        ref = ref[np.argsort(ref[:, 0], kind="stable")]
-        row = {}
-        for name, (kind, arg, published) in measures.items():
-            model = measure(T, P, kind, arg)
-            measured = measure(ref[:, 0], ref[:, 1], kind, arg)
-            entry = {"model": model, "experiment_curve": measured, "published": published}
-            value = model[0] if isinstance(model, list) else model
-            if published is not None and np.isfinite(value):
-                entry["relative_error"] = (value - published) / published if kind != "first_above" else None
-                entry["difference"] = value - published
-            row[name] = entry
-            print(f"{probe:6s} {name:12s} model {_fmt(model)}  experiment curve {_fmt(measured)}"
-                  + (f"  published {published}" if published is not None else ""))
-        result["probes"][probe] = row
-        series[probe] = (P, ref)
+        names, rows = read_series(out / csv)
+        data = dict(zip(names, rows.T))
+        T = data["time_s"] * np.sqrt(g / H)
+        result["sampling"][what] = float(np.median(np.diff(T))) if len(T) > 1 else None
+        result[what] = {}
+        for probe, (fname, measures) in EXPERIMENTS[exp].items():
+            col = f"{probe}{suffix}"
+            if col not in data:
+                continue
+            P = data[col] / (rho * g * H)
+            if filtered:
+                P = box_filter(T, P, FILTER_T)
+            ref = np.loadtxt(REF / fname)
+            ref = ref[np.argsort(ref[:, 0], kind="stable")]
+            row = {}
+            for name, (kind, arg, published) in measures.items():
+                model = measure(T, P, kind, arg)
+                measured = measure(ref[:, 0], ref[:, 1], kind, arg)
+                entry = {"model": model, "experiment_curve": measured, "published": published}
+                value = model[0] if isinstance(model, list) else model
+                if published is not None and np.isfinite(value):
+                    entry["relative_error"] = (value - published) / published if kind != "first_above" else None
+                    entry["difference"] = value - published
+                row[name] = entry
+                print(f"{what:16s} {probe:6s} {name:12s} model {_fmt(model)}  experiment curve {_fmt(measured)}"
+                      + (f"  published {published}" if published is not None else ""))
+            result[what][probe] = row
+            if what == "probes":
+                series[probe] = [T, P, ref, None]
+            elif what == "sensors" and probe in series:
+                series[probe][3] = (T, P)
     (out / "pressure.json").write_text(json.dumps(result, indent=1) + "\n")
     plt = pyplot()
     if plt is None:
         return
     png = args.png or str(out / "pressure.png")
     fig, axes = plt.subplots(len(series), 1, figsize=(7, 2.6 * len(series)), squeeze=False)
-    for ax, (probe, (P, ref)) in zip(axes[:, 0], series.items()):
-        ax.plot(T, P, "k-", lw=0.8, label=f"isph_mpi, H/dx = {H / summary['spacing_m']:.0f}")
+    for ax, (probe, (T, P, ref, sensor)) in zip(axes[:, 0], series.items()):
+        ax.plot(T, P, "k-", lw=0.8, label=f"isph_mpi probe, H/dx = {H / summary['spacing_m']:.0f}")
+        if sensor is not None:
+            ax.plot(*sensor, "-", color="tab:blue", lw=0.6,
+                    label=f"isph_mpi wall sensor, {1000 * result['sensor_patch_m']:g} mm")
         ax.plot(ref[:, 0], ref[:, 1], "o", ms=3, mfc="none", label="experiment")
         ax.set_ylabel(f"{probe}: p / (rho g H)")
         ax.set_xlim(0, min(float(T.max()), 8.0))
         top = 2.0 * float(ref[:, 1].max())
-        if np.nanmax(P) > top:  # impact spikes would flatten the comparison: clip, and say so
+        peak = max(float(np.nanmax(P)), float(np.nanmax(sensor[1])) if sensor is not None else 0.0)
+        if peak > top:  # impact spikes would flatten the comparison: clip, and say so
             ax.set_ylim(min(0.0, float(np.nanmin(P))), top)
-            ax.text(0.99, 0.95, f"clipped: model peaks up to {np.nanmax(P):.1f}", transform=ax.transAxes,
+            ax.text(0.99, 0.95, f"clipped: model peaks up to {peak:.1f}", transform=ax.transAxes,
                     ha="right", va="top", fontsize=8)
         ax.legend(loc="upper left", fontsize=8)
     axes[-1, 0].set_xlabel("t (g/H)^1/2")

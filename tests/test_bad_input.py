@@ -94,6 +94,26 @@ BAD += [
     ("table_rows_not_pairs", _table("table_s_m = [0.0, 0.1, 0.2]"), "table_s_m[0]"),
     ("table_value_nan", _table("table_s_m = [[0.0, 0.0], [0.5, nan]]"), "table_s_m[1]"),
 ]
+LOBOVSKY = (ROOT / "runs" / "dambreak_lobovsky.toml").read_text()
+
+
+def _sensor_edit(old, new):
+    assert old in LOBOVSKY, old
+    return LOBOVSKY.replace(old, new, 1)
+
+
+# wall sensors (probes.patch_m > 0): a patch longer than its wall segment (1.2 m), one reaching
+# past the segment's end (p1 is 3 mm above the floor), a sensor off every wall line, a negative
+# diameter
+BAD += [
+    ("sensor_patch_larger_than_wall", _sensor_edit("patch_m = 0.0042", "patch_m = 2.0"),
+     "probes.patch_m: the 2 m sensor patch of probe p1 is larger than the wall segment"),
+    ("sensor_patch_past_wall_end", _sensor_edit("patch_m = 0.0042", "patch_m = 0.01"),
+     "probes.patch_m: the 0.01 m sensor patch of probe p1 reaches 0.002 m past the end"),
+    ("sensor_off_every_wall", _sensor_edit("p4 = [1.61, 0.080]", "p4 = [1.5, 0.080]"),
+     "probes.points_m.p4: a wall sensor (probes.patch_m = 0.0042 m) must sit on a wall line"),
+    ("sensor_patch_negative", _sensor_edit("patch_m = 0.0042", "patch_m = -0.0042"), "probes.patch_m"),
+]
 ZT_BASE = (ROOT / "runs" / "zhou_teng_2010_case_a.toml").read_text()
 # slide shapes by parameters: a key of another shape, one missing, impossible or conflicting values
 BAD += [

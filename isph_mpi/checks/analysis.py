@@ -129,3 +129,72 @@ def best_shift(t_data, y_data, t_model, y_model, t_range, max_shift=0.2, step=0.
         if e < best[1]:
             best = (float(s), e)
     return best
+
+
+# wall-pressure series (docs/notes/wall_pressure_measurement.md) --------------------------------
+# A series is taken as the piecewise-linear curve through its samples, whatever their spacing (a
+# probe sampled every step has as many spacings as steps): integrals, means and the box filter are
+# exact for that curve.
+
+def _antiderivative(t, y, tau):
+    """The integral of the piecewise-linear ``y(t)`` from ``t[0]`` to each ``tau`` (clipped to
+    the series' range), exact."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    seg = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    tau = np.clip(np.asarray(tau, dtype=float), t[0], t[-1])
+    k = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(t) - 2)
+    dt = t[k + 1] - t[k]
+    u = tau - t[k]
+    slope = np.where(dt > 0, (y[k + 1] - y[k]) / np.where(dt > 0, dt, 1.0), 0.0)
+    return seg[k] + y[k] * u + 0.5 * slope * u * u
+
+
+def impulse(t, y, lo, hi):
+    """The integral of the series over ``lo <= t <= hi`` (its part inside the series' range):
+    with ``y = p/(rho g H)`` and ``t`` in t sqrt(g/H), the wall's pressure impulse in those units
+    (Lobovsky p1 over [2.3, 3.2]: measured 1.07)."""
+    return float(_antiderivative(t, y, hi) - _antiderivative(t, y, lo))
+
+
+def time_mean(t, y, lo, hi):
+    """The time-weighted mean of the series over ``lo <= t <= hi`` (clipped to its range; NaN
+    if that is empty), not the mean of the samples, which weights short steps more."""
+    a, b = max(lo, float(t[0])), min(hi, float(t[-1]))
+    return impulse(t, y, a, b) / (b - a) if b > a else float("nan")
+
+
+def box_filter(t, y, width):
+    """The series' running mean over a window ``width`` wide centred on each sample (clipped to
+    the series' range at its ends), as a sensor that averages over ``width`` in time reads it;
+    peers filter over 0.01 t sqrt(g/H)."""
+    t = np.asarray(t, dtype=float)
+    a = np.maximum(t - 0.5 * width, t[0])
+    b = np.minimum(t + 0.5 * width, t[-1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (_antiderivative(t, y, b) - _antiderivative(t, y, a)) / (b - a)
+    return np.where(b > a, out, np.asarray(y, dtype=float))
+
+
+def window_max(t, y, lo, hi):
+    """``[the largest sample over lo <= t <= hi, its t]`` (NaNs if no sample is there): the first
+    impact's maximum when the window holds the first impact only (Buchner [2.5, 3.2],
+    Lobovsky [2.3, 3.2] in t sqrt(g/H))."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    sel = np.flatnonzero((t >= lo) & (t <= hi))
+    if len(sel) == 0:
+        return [float("nan"), float("nan")]
+    k = sel[int(np.argmax(y[sel]))]
+    return [float(y[k]), float(t[k])]
+
+
+def resample_like_probes(t, y, interval, start=None):
+    """What a probe sampled every ``interval`` would have written, from a series sampled more
+    often (every step): at each due time ``start + k interval`` the first sample at or after it,
+    as :meth:`isph_mpi.simulation.monitors.Monitors.sample` takes them (each sample once).
+    Returns ``(t, y)``."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    t0 = t[0] if start is None else start
+    due = t0 + interval * np.arange(int(np.floor((t[-1] - t0) / interval + 1e-9)) + 1)
+    k = np.unique(np.searchsorted(t, due - 1e-12, side="left"))
+    k = k[k < len(t)]
+    return t[k], y[k]

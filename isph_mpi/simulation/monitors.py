@@ -27,6 +27,25 @@ owned and halo particles, and the results are combined with one reduction.
   momentum balance needs over the impact (0.67 hydrostatic; 1.39 with the extension, which on
   Lobovsky read 31 rho g H at the front's first touch). Measurements:
   docs/notes/probes_and_gauges.md.
+* Wall sensor (``probes.patch_m = D > 0``, one diameter for every probe): what a pressure
+  transducer flush in the wall reads, the pressure the step gives the boundary over the
+  sensor's face. Each probe then sits on a wall segment (``isph_mpi.model.case.sensor_site``,
+  refused otherwise); the reading is the mean of the pressures that the step keeps on the wall
+  particles (:func:`isph_mpi.physics.ppe.boundary_pressure`, the ``pressure`` of the VTK files)
+  of the first boundary row, those dx/2 behind the wall line (``|d + dx/2| <= dx/4``), whose
+  position ``s`` along the segment lies within D/2 of the probe's; where none does (D below the
+  spacing) the nearest ones along the wall (ties all taken: a probe half-way between two
+  particles reads their mean). A plain mean over the patch rather than a kernel-weighted
+  interpolation along the wall: a transducer integrates over its face and nothing beyond it,
+  and the kernel's 2h (2.6 dx) is wider than the sensors of the experiments at the cases'
+  spacing (Lobovsky 4.2 mm, Buchner 9 mm against dx = 5 mm, 1 cm), so it would widen the patch
+  threefold; docs/notes/wall_pressure_measurement.md gives the difference measured. The
+  particles of the patch and the nearest-one distance are found once (one reduction); then
+  each rank sums the pressure and count of its owned patch particles, and the probes' and
+  sensors' sums share one reduction, so a sensor reads the same on any rank count. Written at
+  the probes' sample times to ``sensors.csv`` (``<name>_sensor_Pa``; its comment line states the
+  patch and the sampling), beside ``pressure.csv``, which stays as it was for its readers. Before
+  the first step the wall particles carry no pressure (0).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
@@ -71,6 +90,15 @@ class Monitors:
                 self._open("slide.csv", "time_s," + ",".join(cols))
             if c.probes:
                 self._open("pressure.csv", "time_s," + ",".join(f"{p.name}_Pa" for p in c.probes))
+            if c.probes and c.probe_patch_m > 0:
+                self._open("sensors.csv",
+                           f"# wall sensors: the mean pressure of the first row of wall particles over a patch of "
+                           f"diameter probes.patch_m = {c.probe_patch_m:g} m centred on each probe (at least the "
+                           f"nearest particle), dx = {c.spacing_m:g} m, sampled at the first step end at or after "
+                           f"every probes.interval_s = {c.probe_interval_s:g} s\n"
+                           "time_s," + ",".join(f"{p.name}_sensor_Pa" for p in c.probes))
+        self._sensor_sel = None  # per probe: (a, tangent, normal, s, half-width along the wall), found once
+
 
     def _open(self, name, header):
         if self.resume_bytes is not None and name in self.resume_bytes:
@@ -106,9 +134,11 @@ class Monitors:
         if series_due and (c.gauges or c.runup_beach_m):
             halo = sim.with_halo()
         if probes_due:
-            values = self.probes()
+            values, sensed = self.readings()
             if self.comm.Get_rank() == 0 and self.files:
                 self._line("pressure.csv", [f"{sim.t:.6f}"] + [f"{v:.6g}" for v in values])
+                if sensed is not None:
+                    self._line("sensors.csv", [f"{sim.t:.6f}"] + [f"{v:.6g}" for v in sensed])
             while self.next_probe_t <= sim.t + 1e-12:
                 self.next_probe_t += c.probe_interval_s
         if not series_due:
@@ -157,6 +187,12 @@ class Monitors:
     # ---------------------------------------------------------------------------------------
     def probes(self):
         """Pressure (Pa) at each probe point (module docstring), the same on every rank."""
+        return self.readings()[0]
+
+    def readings(self):
+        """The probes' point pressures (Pa) and, with ``probes.patch_m > 0``, the wall sensors'
+        readings (Pa; else None), the same on every rank (module docstring): one reduction for
+        both. Collective."""
         sim = self.sim
         o = sim.owned
         if sim.last_pressure_field is None:
@@ -165,9 +201,62 @@ class Monitors:
             x, p, grad_p = sim.last_pressure_field
         pts = np.array([pr.point_m for pr in self.case.probes], dtype=np.float64)
         local = carried_pressure_sums(pts, x, p, grad_p, o.kind, sim.h, sim.kernel)
+        n_pt = local.size
+        sensing = self.case.probe_patch_m > 0
+        if sensing:
+            local = np.concatenate([local.ravel(), self.sensor_sums().ravel()])
         total = np.empty_like(local)
         self.comm.Allreduce(local, total, op=MPI.SUM)
-        return carried_pressure(pts, total)
+        point = carried_pressure(pts, total[:n_pt].reshape(-1, 4))
+        if not sensing:
+            return point, None
+        s = total[n_pt:].reshape(-1, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return point, np.where(s[:, 1] > 0, s[:, 0] / np.maximum(s[:, 1], 1.0), 0.0)
+
+    def _first_row(self, k):
+        """For probe ``k``'s wall segment: the owned wall particles of the first boundary row
+        (dx/2 behind the line) along the segment, and their distance along it from the probe."""
+        from ..physics.kinds import WALL
+
+        a, t, n, s_p, length = self._sensor_sites[k]
+        o = self.sim.owned
+        dx = self.case.spacing_m
+        rel = o.x - a
+        s = rel @ t
+        d = rel @ n
+        row = (o.kind == WALL) & (np.abs(d + 0.5 * dx) <= 0.25 * dx) & (s >= -1e-9 * dx) & (s <= length + 1e-9 * dx)
+        return row, np.abs(s - s_p)
+
+    def sensor_sums(self):
+        """This rank's ``[sum p, count]`` per probe over its owned wall particles of the sensor
+        patch (module docstring); the patch (its half-width along the wall, at least the distance
+        to the nearest row particle) is found at the first call, collectively."""
+        from ..model.case import sensor_site
+
+        c = self.case
+        dx = c.spacing_m
+        if self._sensor_sel is None:
+            self._sensor_sites = []
+            for pr in c.probes:
+                site = sensor_site(pr.point_m, c.walls)
+                self._sensor_sites.append((np.array(site.a), np.array(site.tangent), np.array(site.normal),
+                                           site.s, site.length))
+            nearest = np.full(len(c.probes), np.inf)
+            for k in range(len(c.probes)):
+                row, dist = self._first_row(k)
+                if row.any():
+                    nearest[k] = dist[row].min()
+            nearest_all = np.empty_like(nearest)
+            self.comm.Allreduce(nearest, nearest_all, op=MPI.MIN)
+            self._sensor_sel = np.maximum(0.5 * c.probe_patch_m, nearest_all) + 1e-6 * dx
+        out = np.zeros((len(c.probes), 2))
+        p = self.sim.owned.p
+        for k in range(len(c.probes)):
+            row, dist = self._first_row(k)
+            sel = row & (dist <= self._sensor_sel[k])
+            out[k] = [float(p[sel].sum()), float(sel.sum())]
+        return out
 
     def _mine(self, xs):
         """Which sample x positions lie in this rank's slab."""
