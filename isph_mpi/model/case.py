@@ -155,7 +155,6 @@ class Case:
     wall_response_cfl: float = 0.0  # solver.wall_response_cfl (physics.ppe.extension_dp)
     slide_response_cfl: float = 0.2  # solver.slide_response_cfl (physics.ppe.extension_dp)
     slide_tangential_gradient: str = "slide"  # solver.slide_tangential_gradient (physics.ppe.neumann_dp)
-    boundary_pressure: str = "extension"  # solver.boundary_pressure (physics.ppe.assemble_ppe)
     shifting_surface: str = "tangential"  # solver.shifting_surface (physics.shifting)
     realisation: int = 0  # --realisation (solver.realisation_offset): 0 is the lattice as built
     #: the files the case names (points_file, polygon_file, table_file): (the name as the case gives
@@ -453,15 +452,6 @@ SCHEMA = {
                                          "The pressure gradient assumed along a moving slide's faces: the slide "
                                          "frame's hydrostatic one, or rho0 (g - a) with each fluid particle's own "
                                          "lagged acceleration a."),
-        "boundary_pressure": Key(str, "extension", _one_of("extension", "solved"),
-                                 "\"extension\" (each fluid-boundary pair extends the fluid's pressure into the wall) "
-                                 "or \"solved\" (wall and slide particles are PPE unknowns)",
-                                 "How walls and slides get their pressure: \"extension\", each fluid-boundary pair "
-                                 "of the PPE extends the fluid particle's pressure into the wall by the Neumann "
-                                 "condition and the boundary particles report the Shepard average of it; "
-                                 "\"solved\", every boundary particle with fluid within 2h is an unknown of the PPE "
-                                 "tied to the Neumann extension of its fluid neighbours, and the fluid reads its "
-                                 "solved pressure (docs/method.md, section 5)."),
         "fast_speed_m_s": Key(float, 0.0, _nonneg,
                               "the speed above which summary.json counts a fluid particle-step as fast, in m/s, "
                               "or 0 for 2 sqrt(g H) of the tallest water box",
@@ -1086,7 +1076,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         collision_distance=s["collision_distance"], collision_restitution=s["collision_restitution"],
         artificial_viscosity=s["artificial_viscosity"], fast_speed_m_s=s["fast_speed_m_s"],
         wall_response_cfl=s["wall_response_cfl"], slide_response_cfl=s["slide_response_cfl"],
-        slide_tangential_gradient=s["slide_tangential_gradient"], boundary_pressure=s["boundary_pressure"],
+        slide_tangential_gradient=s["slide_tangential_gradient"],
         domain_box_m=_number_list("domain.box_m", sec["domain"]["box_m"], 4),
         walls=tuple(walls), water=tuple(water), gauges=tuple(gauges),
         gauge_interval_s=sec["gauges"]["interval_s"],
