@@ -260,13 +260,14 @@ def plot_particles(snaps, field, path_of, title, dx=None, value_range=None, dpi=
     kinds by :data:`KIND_COLOURS` for ``field = "kind"``). ``path_of(t)`` names the file; the
     view is the particles' extent over all the snapshots. Returns the paths written."""
     import matplotlib
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
 
     allx = np.concatenate([x for _, x, _ in snaps])
     lo, hi = allx.min(axis=0), allx.max(axis=0)
     pad = 0.02 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-9)
     x0, x1, y0, y1 = lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad
     width_in = 12.0
-    height_in = float(np.clip(width_in * (y1 - y0) / (x1 - x0), 2.0, 12.0)) + 1.2
+    height_in = float(np.clip(0.85 * width_in * (y1 - y0) / (x1 - x0), 1.5, 12.0)) + 1.4
     if dx is None:
         dx = _lattice_spacing(snaps[0][1])
     points_per_m = 0.85 * width_in * 72.0 / (x1 - x0)
@@ -318,7 +319,8 @@ def plot_particles(snaps, field, path_of, title, dx=None, value_range=None, dpi=
                 sc = ax.scatter(x[w, 0], x[w, 1], s=size, c=values[w], cmap=cmap, vmin=vmin, vmax=vmax,
                                 linewidths=0, rasterized=True)
                 unit = UNITS.get(field)
-                fig.colorbar(sc, ax=ax, shrink=0.9, pad=0.01,
+                cax = make_axes_locatable(ax).append_axes("right", size="1.5%", pad=0.1)
+                fig.colorbar(sc, cax=cax,
                              label=f"{field.replace('_', ' ')} ({unit})" if unit else field.replace("_", " "))
         ax.set_aspect("equal")
         ax.set_xlim(x0, x1)
@@ -326,9 +328,11 @@ def plot_particles(snaps, field, path_of, title, dx=None, value_range=None, dpi=
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"{title}: t = {t:.4g} s, water coloured by {field} ({int(w.sum())} water particles)",
-                     fontsize=9)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=8, markerscale=max(1.0, 4.0 / np.sqrt(size)))
+                     fontsize=9, loc="left")
+        handles = ax.get_legend_handles_labels()[0]
+        if handles:  # under the x axis' label, clear of the particles and the title
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(handles), 6), fontsize=8,
+                      frameon=False, markerscale=max(1.0, 4.0 / np.sqrt(size)), borderaxespad=4.0)
         fig.tight_layout()
         path = path_of(t)
         fig.savefig(path, dpi=dpi)
