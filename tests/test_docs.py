@@ -135,3 +135,21 @@ def test_the_checker_finds_a_missing_name():
 def test_readme_is_at_most_200_lines():
     lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
     assert len(lines) <= README_MAX_LINES, f"README.md has {len(lines)} lines (at most {README_MAX_LINES})"
+
+
+def test_every_note_is_linked_from_the_code_it_concerns():
+    """docs/notes/ holds the measurement records; each is named by a docstring or comment of the
+    package or a case file's header, so that a reader of the code finds it."""
+    sources = [p.read_text(encoding="utf-8") for p in (ROOT / "isph_mpi").rglob("*.py")]
+    sources += [p.read_text(encoding="utf-8") for p in (ROOT / "runs").rglob("*.toml")]
+    unlinked = [note.name for note in sorted((ROOT / "docs" / "notes").glob("*.md"))
+                if not any(f"docs/notes/{note.name}" in text for text in sources)]
+    assert not unlinked, f"notes no code or case file links: {unlinked}"
+
+
+def test_no_docstring_or_comment_narrates_what_was_tried():
+    """A docstring says what the code computes; the record of what was tried lives in docs/notes/."""
+    words = re.compile(r"\b(tried|withdrawn|not kept|predates?|measured once|the version before)\b", re.I)
+    hits = [f"{p.relative_to(ROOT)}:{n}" for p in (ROOT / "isph_mpi").rglob("*.py")
+            for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1) if words.search(line)]
+    assert not hits, f"history in the code: {hits}"

@@ -25,6 +25,11 @@ band is reported only. No case runs with the speed cap or the push-out (the case
 but Zhou & Teng), and every table counts the particle-steps it clamped, beside the counters of
 what the other valves would hide (``wall_crossings``, fast particle-steps).
 
+The measurements at other spacings and settings behind each case's targets are recorded per
+case: docs/notes/validation_koshizuka_oka.md, docs/notes/validation_dambreak_1x2m.md,
+docs/notes/validation_dambreak_pressure.md (Buchner, Lobovsky), docs/notes/validation_heinrich.md,
+docs/notes/validation_zhou_teng.md and docs/notes/validation_bp04.md.
+
 Exit status 0 when every target is met, 1 when a figure misses its target or an item could not
 be run (the report is written either way), 2 for a bad option. This command starts ``mpirun``
 itself, so it must not run under ``mpirun``.

@@ -887,6 +887,7 @@ class Simulation:
         neighbours is pushed back at a frequency of about sqrt(p/rho0)/h; a step longer than
         that overshoots (the still tank at dx = 2 cm, p = 9.8 kPa, blew up in 8 steps at
         dt = 0.01 s and was still at dt = 0.005 s, C_p = 0.6). ``time.pressure_factor`` C_p = 0.5.
+        The CFL each case uses: docs/notes/time_step.md.
         """
         c = self.case
         o = self.owned
