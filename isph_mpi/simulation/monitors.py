@@ -4,11 +4,14 @@ All three are correct on any number of ranks: each rank evaluates the kernel-smo
 indicator (:mod:`isph_mpi.physics.indicator`) at the sample points inside its own slab, from its
 owned and halo particles, and the results are combined with one reduction.
 
-* Gauge elevation at ``x_g``: going up the vertical line through ``x_g`` from the bed, the point
-  where the indicator first drops through 1/2 (sampled every dx/4, refined by linear
-  interpolation; spray above the water column does not count), minus the still-water level
-  y = 0 (docs/method.md §10). The indicator falls through 1/2 half a spacing above the top
-  particle row, which is where the water's surface is: still water reads 0 (to 2e-5 m).
+* Gauge elevation at ``x_g``: going up the vertical line through ``x_g`` from the top of the
+  solid under it (the bed, or a slide at its current position), the point where the indicator
+  first drops through 1/2 (sampled every dx/4, refined by linear interpolation; spray above the
+  water column does not count), minus the still-water level y = 0 (docs/method.md §10). The
+  indicator falls through 1/2 half a spacing above the top particle row, which is where the
+  water's surface is: still water reads 0 (to 2e-5 m). Points inside a solid (behind a wall
+  line, inside a slide) are never wet, so fluid that ended there does not start the column
+  (:meth:`Monitors.column_on_solid`).
 * Run-up: along the beach line, offset dx/2 into the water, the most up-beach point where the
   indicator is at least 1/2; reported as its height above the SWL and its distance along the
   beach from the beach's lower end.
@@ -54,6 +57,7 @@ from __future__ import annotations
 import numpy as np
 from mpi4py import MPI
 
+from ..model import geometry
 from ..physics.indicator import carried_pressure, carried_pressure_sums, column_top, fluid_indicator
 
 
@@ -98,7 +102,6 @@ class Monitors:
                            f"every probes.interval_s = {c.probe_interval_s:g} s\n"
                            "time_s," + ",".join(f"{p.name}_sensor_Pa" for p in c.probes))
         self._sensor_sel = None  # per probe: (a, tangent, normal, s, half-width along the wall), found once
-
 
     def _open(self, name, header):
         if self.resume_bytes is not None and name in self.resume_bytes:
@@ -266,7 +269,13 @@ class Monitors:
     def gauges(self, x_all, m_all, k_all):
         """Elevation (m above the still-water level, NaN where dry) at each gauge, the same on
         every rank; ``x_all``, ``m_all``, ``k_all``: the owned + halo positions (n, 2), masses and
-        kinds. Collective."""
+        kinds. Collective.
+
+        The reading is :meth:`column_on_solid` of the indicator up the gauge's line, with the
+        sample points inside a solid (behind a wall line, or inside a slide at its current
+        position, :meth:`in_solid`) taken out: the top of the water standing on the highest
+        solid under the gauge that has water on it, so that fluid that ended inside a slide or
+        behind the bed never starts the column."""
         sim = self.sim
         step = 0.25 * sim.dx
         y0, y1 = self.case.domain_box_m[2], self.case.domain_box_m[3]
@@ -277,10 +286,51 @@ class Monitors:
                 continue
             pts = np.column_stack([np.full(len(ys), g.x_m), ys])
             c = fluid_indicator(pts, x_all, m_all, k_all, len(x_all), sim.h, sim.kernel, sim.rho0)
-            out[k] = column_top(c, ys, step)
+            out[k] = self.column_on_solid(c, ys, step, self.in_solid(pts))
         res = np.empty_like(out)
         self.comm.Allreduce(np.nan_to_num(out, nan=-1e30, neginf=-np.inf), res, op=MPI.MAX)
         return np.where(res < -1e29, np.nan, res)
+
+    def in_solid(self, pts):
+        """True at each of ``pts`` (k, 2) inside a solid at the simulation's time: behind a wall
+        line (:func:`isph_mpi.model.geometry.signed_wall_distance` < 0, as the wall-crossing
+        detector counts it) or inside a slide's polygon at its current position
+        (``polygon + s t_hat``). Geometry only, the same on every rank."""
+        solid = np.zeros(len(pts), dtype=bool)
+        if self.case.walls:
+            solid |= geometry.signed_wall_distance(pts, self.case.walls) < 0.0
+        for motion in self.sim.slides:
+            solid |= geometry.inside_polygon(pts, motion.polygon + motion.state.s * motion.t_hat)
+        return solid
+
+    @staticmethod
+    def column_on_solid(c, ys, step, solid):
+        """A gauge's reading from the indicator ``c`` at the heights ``ys`` (``step`` apart) up
+        its line, ``solid`` (bool) marking the points inside a solid: the line's stretches
+        between solids are its open stretches; the reading is :func:`column_top` (the first
+        drop through 1/2 above the lowest wet point) in the highest open stretch that holds a
+        wet point, i.e. the top of the water standing on the highest solid under the gauge that
+        has water on it. A point inside a solid is never wet, and a stretch ends at the solid
+        above it (a lid, or the underside of a submerged body), where the reading stops at the
+        last open point. NaN where no open point is wet.
+
+        Why: :func:`column_top` on the whole line starts at the lowest wet point, and fluid that
+        ended inside a slide or behind the bed (a few of them make points there wet) made a
+        gauge over a stopped slide read the top of that blob, the bed (-211 mm between samples
+        of -1 mm, a slide case on 2 ranks; over the Heinrich wedge at 2 cm, -0.93 m between
+        samples of -0.02 m). Where no fluid lies inside a solid the reading is the old one (the
+        same gauges.csv for Heinrich, Zhou & Teng and the still tank). Where water lies both
+        under a body and on it (a submerged body lifted off the bed), the gauge reads the water
+        on it, the free surface. Measurements: docs/notes/probes_and_gauges.md."""
+        wet = ~solid & (c >= 0.5)
+        if not wet.any():
+            return np.nan
+        top_wet = np.flatnonzero(wet)[-1]
+        below = np.flatnonzero(solid[:top_wet])
+        above = np.flatnonzero(solid[top_wet:])
+        lo = below[-1] + 1 if len(below) else 0
+        hi = top_wet + above[0] if len(above) else len(c)
+        return column_top(c[lo:hi], ys[lo:hi], step)
 
     def runup(self, x_all, m_all, k_all):
         """Run-up on the beach line (module docstring) from the owned + halo particles, the same
