@@ -112,6 +112,12 @@ def test_plot_times_field_and_folder(short_run, capsys, tmp_path):
         check_png(dest / os.path.basename(w))
     img = check_png(dest / "particles_pressure_t0000.050s.png")
     assert img.shape[1] > 1000
+    # the wall sensors (probes.patch_m) in a panel of their own under the probes
+    assert (out / "sensors.csv").is_file()
+    bare = tmp_path / "without_sensors"
+    shutil.copytree(out, bare, ignore=shutil.ignore_patterns("sensors.csv", "plots"))
+    _plot(capsys, bare, "--what", "probes")
+    assert check_png(dest / "probes.png").shape[0] > check_png(bare / "plots" / "probes.png").shape[0]
     for field in ("kind", "free_surface", "velocity_y", "density"):
         (w,) = _plot(capsys, out, "--times", "0.05", "--field", field, "--what", "particles", "--out", dest)
         check_png(dest / os.path.basename(w))

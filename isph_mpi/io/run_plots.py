@@ -9,7 +9,8 @@ Reads what the run wrote (:mod:`isph_mpi.simulation.monitors` writes the series,
   (``runup.csv``);
 * ``slide.png``: each slide's travel, speed, acceleration and the water's force on it, along and
   normal to its motion (``slide.csv``);
-* ``probes.png``: the pressure at each probe (``pressure.csv``);
+* ``probes.png``: the pressure at each probe (``pressure.csv``) and, for a case with wall sensors
+  (``probes.patch_m``), each sensor's (``sensors.csv``) in a panel below;
 * ``particles_FIELD_tTTT.TTTs.png``: the particles at chosen times, the water coloured by a field
   of the snapshots (``particles.pvd``), walls and slides in their own colours; one colour scale for
   all the times, so that they compare.
@@ -384,6 +385,7 @@ def plot_run(out, what=None, times=None, field=DEFAULT_FIELD, plot_dir=None, val
     label = f"{name}" + (f" ({title})" if title else "")
     # read everything before writing anything: bad input leaves no picture behind
     series = {w: read_csv_series(out / SERIES[w][0]) for w in what if w in SERIES}
+    sensors = read_csv_series(out / "sensors.csv") if "probes" in what and (out / "sensors.csv").is_file() else None
     snaps = []
     if "particles" in what:
         for t, path in choose_times(snapshot_list(out), times):
@@ -406,7 +408,12 @@ def plot_run(out, what=None, times=None, field=DEFAULT_FIELD, plot_dir=None, val
     try:
         for w, (names, data) in series.items():
             path = plot_dir / f"{w}.png"
-            plot_panels(series_panels(w, names, data), path, f"{label}: {w}", dpi=dpi)
+            panels = series_panels(w, names, data)
+            if w == "probes" and sensors is not None:
+                s_names, s_data = sensors
+                panels.append(("wall sensor pressure (Pa)", [(n.removesuffix("_sensor_Pa"), s_data[:, 0], s_data[:, k])
+                                                             for k, n in enumerate(s_names) if k > 0]))
+            plot_panels(panels, path, f"{label}: {w}", dpi=dpi)
             written.append(path)
         if snaps:
             written += plot_particles(snaps, field, lambda t: plot_dir / f"particles_{field}_t{t:08.3f}s.png",
