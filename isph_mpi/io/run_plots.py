@@ -385,6 +385,12 @@ def plot_run(out, what=None, times=None, field=DEFAULT_FIELD, plot_dir=None, val
     label = f"{name}" + (f" ({title})" if title else "")
     # read everything before writing anything: bad input leaves no picture behind
     series = {w: read_csv_series(out / SERIES[w][0]) for w in what if w in SERIES}
+    for w, (names, data) in series.items():
+        try:
+            series_panels(w, names, data)
+        except KeyError as exc:
+            raise PlotError(f"{out / SERIES[w][0]}: no column {exc}; not a file as isph_mpi writes it, leave "
+                            f"{w} out of --what") from None
     sensors = read_csv_series(out / "sensors.csv") if "probes" in what and (out / "sensors.csv").is_file() else None
     snaps = []
     if "particles" in what:
