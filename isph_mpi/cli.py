@@ -215,8 +215,9 @@ def _load(case_path, rank, spacing=None, end_time=None, realisation=None):
 
 def _check(argv, comm, rank):
     p = OneLineParser(prog="python -m isph_mpi check",
-                      description="Validate a case file without running it and print its particle counts and the "
-                                  "memory a run needs.")
+                      description="Validate a case file without running it and print its particle counts, the "
+                                  "memory a run needs, its number of steps and its run time on this machine (from "
+                                  "the figures bench measured here).")
     p.rank = rank
     p.add_argument("case", help="case file (TOML), e.g. runs/heinrich1992.toml")
     p.add_argument("--spacing", type=float, help="override particles.spacing_m (m)")
@@ -226,6 +227,7 @@ def _check(argv, comm, rank):
     args = p.parse_args(argv)
     case = _load(args.case, rank, spacing=args.spacing)
     _check_memory(case, comm, args)
+    from .model.cost import describe as describe_cost
     from .model.memory import estimate_bytes
     from .simulation.solver import FLUID, generate_particles
 
@@ -235,6 +237,7 @@ def _check(argv, comm, rank):
         print(f"{case.name}: valid; {n_f} fluid + {len(x) - n_f} boundary particles at dx = {case.spacing_m} m; "
               f"about {estimate_bytes(case, comm.Get_size()) / 1e6:.0f} MB for a run on {comm.Get_size()} "
               f"rank{'s' if comm.Get_size() > 1 else ''} (isph_mpi.model.memory)")
+        print(f"{case.name}: {describe_cost(case, len(x), comm.Get_size())}")
     if args.plot:
         _on_rank0(comm, lambda: _plot(case, x, kind, Path(args.plot)), OutputError)
         if rank == 0:
