@@ -130,6 +130,15 @@ TARGETS = {
     "lobovsky.p1_first_rise": Target("2.430 (Lobovsky et al. 2014)", "+- 0.05", _near(2.43, 0.05)),
     "lobovsky.p1_peak": Target("2.840 (Lobovsky et al. 2014)", "+- 25 %", _within(2.84, 0.25)),
     "lobovsky.p3_peak": Target("1.520 (Lobovsky et al. 2014)"),
+    # the probes read as wall sensors (sensors.csv: the first row of wall particles over the
+    # case's probes.patch_m, box-filtered over 0.01 in T where the row says so)
+    "buchner.p_02H_sensor_first_max": Target("0.69 at T = 2.74 (the measured curve)", "+- 15 %", _within(0.69, 0.15)),
+    "buchner.p_02H_sensor_mean_3_5": Target("0.55 (the measured curve)", "+- 15 %", _within(0.55, 0.15)),
+    "buchner.p_02H_sensor_impact_time": Target("2.590 (the measured curve)", "+- 0.1", _near(2.59, 0.1)),
+    "lobovsky.p1_sensor_peak": Target("2.840 (Lobovsky et al. 2014)", "+- 25 %", _within(2.84, 0.25)),
+    "lobovsky.p1_sensor_impulse": Target("1.07 (the measured curve)", "0.9-1.5", lambda v: 0.9 <= v <= 1.5),
+    "lobovsky.p1_sensor_first_rise": Target("2.430 (Lobovsky et al. 2014)", "+- 0.05", _near(2.43, 0.05)),
+    "lobovsky.p3_sensor_peak": Target("1.520 (Lobovsky et al. 2014)"),
     "heinrich.stop_time_s": Target("about 1 (expected for the free wedge)", "0.9-1.1", lambda t: 0.9 <= t <= 1.1),
     "heinrich.crest_speed": Target("1 (long wave)", "+- 10 %", _within(1.0, 0.10)),
     "heinrich.convergence_rms_mm": Target("0", "< 5", lambda r: r < 5.0),
@@ -175,10 +184,17 @@ AT_OWN_SPACING = {
                   OwnFigure("p1 impact peak", "H/dx = 60", "10.1 (a spike at T = 2.84; one start)", False),
                   OwnFigure("fluid volume change", "H/dx = 60", "-1.1 %", False))),
     "buchner": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Buchner at H/60 "
-                "(two starts)",
-                (OwnFigure("first-impact plateau", "H/dx = 60", "0.17, 0.23 (two starts)", False),
-                 OwnFigure("impact time", "H/dx = 60", "2.83, 2.75 (two starts)", False),
-                 OwnFigure("plateau after the run's own impact", "H/dx = 60", "0.19 (one start)", None))),
+                "(two starts); the sensor rows: docs/notes/wall_pressure_measurement.md, Buchner at H/60 and "
+                "H/120 as sensors (three starts each, 1 rank)",
+                (OwnFigure("p_02H first-impact plateau", "H/dx = 60", "0.17, 0.23 (two starts)", False),
+                 OwnFigure("p_02H impact time", "H/dx = 60", "2.83, 2.75 (two starts)", False),
+                 OwnFigure("p_02H plateau after the run's own impact", "H/dx = 60", "0.19 (one start)", None),
+                 OwnFigure("box-filtered over 0.01 in T): first maximum", "H/dx = 60",
+                           "0.634 (0.614, 0.665, 0.624); H/120: 0.536", True),
+                 OwnFigure("probes.interval_s): time mean", "H/dx = 60", "0.520 (0.524, 0.516, 0.520); H/120: 0.538",
+                           True),
+                 OwnFigure("probes.interval_s): impact time", "H/dx = 60",
+                           "2.584 (2.582, 2.567, 2.603); H/120: 2.619", True))),
     "heinrich": (f"README.md at {README_AT}, Validation: Heinrich at 1 cm (53,725 fluid particles, to 3 s, "
                  "12 minutes on 2 cores)",
                  (OwnFigure("g3: RMS difference", "2 cm against 1 cm", "9.1", False),
@@ -372,6 +388,9 @@ def koshizuka_oka(v: Validation):
     return it
 
 
+#: how the sensor rows read the wall (the case's ``probes.patch_m`` and ``probes.interval_s``)
+SENSOR = "the wall particles' pressure over the case's probes.patch_m, sampled every probes.interval_s"
+
 #: samples of each dam-break pressure run: the lattice as built and REALISATIONS - 1 runs from
 #: it displaced by 1e-6 dx (``--realisation``; the impact peaks are chaotic)
 REALISATIONS = 3
@@ -392,13 +411,17 @@ def _pressure_item(v, name, title, case, H, quick_div, measures, label, probes, 
         results.append(json.loads((folder / "pressure.json").read_text()))
         it.runs.append((f"H/dx = {H / dx:.0f}" + (f", realisation {k}" if k else ""), s))
         first = first or (folder, s)
-    for probe, key, what in measures:
-        samples = [r["probes"][probe][key]["model"] for r in results]
+    for probe, key, what, *source in measures:
+        # source: "probes" (the point probes, pressure.csv) unless the measure names the sensor
+        # series ("sensors", "sensors_filtered": sensors.csv as written or box-filtered)
+        source = source[0] if source else "probes"
+        samples = [r[source][probe][key]["model"] for r in results]
         values = [e[0] if isinstance(e, list) else e for e in samples]
         mean = float(np.mean(values))
         shown = ", ".join(_num(x, "{:.3f}") + (f" at T = {e[1]:.2f}" if isinstance(e, list) else "")
                           for x, e in zip(values, samples))
-        it.rows.append(scored(f"{name}.{probe}_{key}", f"{probe} {what}: mean of {len(values)} samples",
+        tag = "" if source == "probes" else "_sensor"
+        it.rows.append(scored(f"{name}.{probe}{tag}_{key}", f"{probe} {what}: mean of {len(values)} samples",
                               mean, f"{_num(mean, '{:.3f}')} ({shown})"))
     it.rows += health_rows(first[1], end)
     it.spacing = f"H/dx = {H / dx:.0f}, {REALISATIONS} samples"
@@ -417,7 +440,12 @@ def buchner(v: Validation):
                            ("p_02H", "impact_time", "impact time (P first above 0.35), T"),
                            ("p_02H", "second_peak", "second peak, 5 <= T <= 7"),
                            ("p_02H", "plateau_after_impact",
-                            "plateau after the run's own impact, mean over 0.11-0.26 after it")],
+                            "plateau after the run's own impact, mean over 0.11-0.26 after it"),
+                           ("p_02H", "first_max", f"as a sensor ({SENSOR}, box-filtered over 0.01 in T): first "
+                            "maximum, 2.5 <= T <= 3.2", "sensors_filtered"),
+                           ("p_02H", "mean_3_5", f"as a sensor ({SENSOR}): time mean, 3 <= T <= 5", "sensors"),
+                           ("p_02H", "impact_time", f"as a sensor ({SENSOR}): impact time (P first above 0.35), T",
+                            "sensors")],
                           "Buchner dam break", "the probe 0.2 H above the floor", "Buchner 2002")
 
 
@@ -426,7 +454,15 @@ def lobovsky(v: Validation):
                           "and p3 (30 mm) (runs/dambreak_lobovsky.toml)", "dambreak_lobovsky.toml", 0.3, 30,
                           [("p1", "first_rise", "first rise (P first above 0.5), T"),
                            ("p1", "peak", "impact peak, 2.3 <= T <= 3.2"),
-                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2")],
+                           ("p3", "peak", "impact peak, 2.3 <= T <= 3.2"),
+                           ("p1", "peak", f"as a sensor ({SENSOR}, box-filtered over 0.01 in T): impact peak, "
+                            "2.3 <= T <= 3.2", "sensors_filtered"),
+                           ("p1", "impulse", f"as a sensor ({SENSOR}): impulse, the integral of P over "
+                            "2.3 <= T <= 3.2", "sensors"),
+                           ("p1", "first_rise", f"as a sensor ({SENSOR}): first rise (P first above 0.5), T",
+                            "sensors"),
+                           ("p3", "peak", f"as a sensor ({SENSOR}, box-filtered over 0.01 in T): impact peak, "
+                            "2.3 <= T <= 3.2", "sensors_filtered")],
                           "Lobovsky dam break", "the sensors p1, p3 and p4 (z = 3, 30 and 80 mm)",
                           "Lobovsky et al. 2014")
 
@@ -659,6 +695,10 @@ def render_report(record):
              f"{record['version']}, git {record['git']}, {record['ranks']} MPI ranks, {record['machine']}; "
              f"{record['wall_seconds'] / 60:.0f} minutes in all. No run has the speed cap or the push-out on; the "
              "negative-pressure clamp acts where a case keeps it, and each table counts its particle-steps.", ""]
+    for rerun in record.get("reruns", []):
+        # items run again later (``--only``) and merged into this record: their own code and date
+        lines += [f"Re-run with `--only {' '.join(rerun['items'])}` on {rerun['date']} at git {rerun['git']} "
+                  f"({rerun['wall_seconds'] / 60:.0f} minutes): {rerun['why']}", ""]
 
     # the summary
     n_met = n_scored = n_reached = n_quick = n_miss = 0
