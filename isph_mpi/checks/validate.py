@@ -51,6 +51,7 @@ import numpy as np
 
 from ..cmdline import OneLineParser
 from ..io.output import read_snapshots
+from ..physics.kinds import FLUID
 from ..host import git_hash, machine
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: isph_mpi/checks/validate.py
@@ -321,7 +322,7 @@ def still_tank(v: Validation):
     dx = 0.02
     folder, s = v.run(RUNS / "hydrostatic.toml", "hydrostatic", dx, 2.0)
     t, x, d = list(read_snapshots(folder))[-1]
-    fl = d["kind"] == 0
+    fl = d["kind"] == FLUID
     err = d["pressure"][fl] - 1000.0 * G * (1.0 - x[fl, 1])
     rms = float(np.sqrt(np.mean(err ** 2)))
     umax = float(np.hypot(*d["velocity"][fl, :2].T).max())
@@ -346,7 +347,7 @@ def front_1x2m(v: Validation):
     front, n_fast, t_fast, u_max = None, 0, None, 0.0
     ritter = 2.0 * math.sqrt(G * 2.0)
     for t, x, d in read_snapshots(folder):
-        fl = d["kind"] == 0
+        fl = d["kind"] == FLUID
         if abs(t - 0.25) < 1e-6:
             front = float(x[fl, 0].max() + 0.5 * dx)
         if t > 0.65 + 1e-9:

@@ -74,7 +74,7 @@ def build_pairs(x, n_query, n_all, h, kernel, size_hint, kind):
     (``grad_i W_ij = F_ij x_ij``; ``F = 0`` for ``j = i``). Returns ``ptr, idx, pw, pf``
     (``ptr`` (n_query + 1,) int64, ``idx``, ``pw``, ``pf`` (n_pairs,)).
 
-    The row of a fluid particle (``kind == 0``) holds every particle within 2h, itself
+    The row of a fluid particle (``kind == FLUID``) holds every particle within 2h, itself
     included. The row of a wall or slide particle holds its fluid neighbours only: the one pass
     that reads such rows is the boundary particles' output pressure, a Shepard average over the
     fluid (:func:`isph_mpi.physics.ppe.boundary_pressure`); every other pass skips them. With 37 %
