@@ -172,7 +172,7 @@ BAD += [
     ("wave_crest_over_no_water", _wave_edit("crest_x_m = 3.6663", "crest_x_m = -1.0"), "initial_wave.crest_x_m"),
     ("wave_depth_not_the_water", _wave_edit("depth_m = 0.15", "depth_m = 0.2"), "initial_wave.depth_m"),
     ("wave_too_high", _wave_edit("height_m = 0.045", "height_m = 0.14"), "initial_wave.height_m"),
-    ("wave_too_low_for_spacing", _wave_edit("height_m = 0.045", "height_m = 0.01"), "particles.spacing_m"),
+    ("wave_too_low_for_spacing", _wave_edit("height_m = 0.045", "height_m = 0.005"), "particles.spacing_m"),
 ]
 # a table file beside the case file: (id, its content, the key)
 TABLES = [
