@@ -774,6 +774,8 @@ def render_report(record):
             lines += [f"No plot: {entry['no_plot']}", ""]
     for name, msg in record["failures"].items():
         lines += [f"## {name}: not validated", "", f"The command failed: {msg}", ""]
+    for name, why in record.get("not_run", {}).items():  # items a partial run (--only) left out, and why
+        lines += [f"## {name}: not run in this record", "", why, ""]
     lines += ["## The targets", "", "Every band above, as the code holds it (`TARGETS` in "
               "`isph_mpi/checks/validate.py`); a figure with no band is reported only.", "",
               "| key | reference | band |", "|---|---|---|"]
