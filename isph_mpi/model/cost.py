@@ -5,7 +5,7 @@ The step is adaptive (:meth:`isph_mpi.simulation.solver.Simulation.next_dt`), so
 range: at least ``end_s / dt_max_s`` steps (the step at its cap), at most the steps of a CFL
 step with the case's fast speed, Ritter's dam-break front speed ``2 sqrt(g H)`` (or
 ``solver.fast_speed_m_s``): the water of a slide or wave case moves slower than that, and its
-runs sit near the low end (Heinrich at 2 cm: 600-3,750 estimated, 660 run). The time is the count
+runs sit in the lower part (Heinrich at 2 cm to 3 s: 600-3,614 estimated, 973 run; Koshizuka & Oka at a/40 to 1.5 s: 750-5,351 estimated, 4,976 run). The time is the count
 times the particles times the cost of a particle-step that ``bench`` measured on this machine
 (``bench_results/bench_<ranks>rank(s).json``, written by ``python -m isph_mpi bench``), at the
 benchmark size nearest the case's.
