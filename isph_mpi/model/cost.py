@@ -5,10 +5,11 @@ The step is adaptive (:meth:`isph_mpi.simulation.solver.Simulation.next_dt`), so
 range: at least ``end_s / dt_max_s`` steps (the step at its cap), at most the steps of a CFL
 step with the case's fast speed, Ritter's dam-break front speed ``2 sqrt(g H)`` (or
 ``solver.fast_speed_m_s``): the water of a slide or wave case moves slower than that, and its
-runs sit in the lower part (Heinrich at 2 cm to 3 s: 600-3,614 estimated, 973 run; Koshizuka & Oka at a/40 to 1.5 s: 750-5,351 estimated, 4,976 run). The time is the count
-times the particles times the cost of a particle-step that ``bench`` measured on this machine
-(``bench_results/bench_<ranks>rank(s).json``, written by ``python -m isph_mpi bench``), at the
-benchmark size nearest the case's.
+runs sit in the lower part (Heinrich at 2 cm to 3 s: 600-3,614 estimated, 973 run), a dam
+break in the upper (Koshizuka & Oka at a/40 to 1.5 s: 750-5,351 estimated, 4,976 run). The time
+is the count times the particles times the cost of a particle-step that ``bench`` measured on
+this machine (``bench_results/bench_<ranks>rank(s).json``, written by ``python -m isph_mpi
+bench``), at the benchmark size nearest the case's.
 """
 from __future__ import annotations
 
@@ -39,7 +40,8 @@ def particle_step_cost(n_ranks, n_particles, bench_dir=BENCH_DIR):
         results = [r for r in record["results"] if r.get("cost_per_particle_step_us")]
         best = min(results, key=lambda r: abs(math.log(r["n_particles"] / max(n_particles, 1))))
     except (OSError, ValueError, KeyError, TypeError):
-        return None, f"no benchmark on {n_ranks} rank{'s' if n_ranks > 1 else ''} (run python -m isph_mpi bench)"
+        ranks = f"{n_ranks} rank{'s' if n_ranks > 1 else ''}"
+        return None, f"no benchmark on {ranks} (run python -m isph_mpi bench)"
     return (best["cost_per_particle_step_us"] * 1e-6,
             f"{best['cost_per_particle_step_us']:.2g} us per particle-step, bench at {best['n_particles']:,} "
             f"particles on {record.get('cores', '?')} cores ({record.get('cpu_model', '?')})")
@@ -53,7 +55,8 @@ def describe(case, n_particles, n_ranks, bench_dir=BENCH_DIR):
     if cost is None:
         return f"{line}; run time: {basis}"
     lo, hi = (n * n_particles * cost for n in (fewest, most))
-    return f"{line}; about {_duration(lo)} to {_duration(hi)} on {n_ranks} rank{'s' if n_ranks > 1 else ''} ({basis})"
+    ranks = f"{n_ranks} rank{'s' if n_ranks > 1 else ''}"
+    return f"{line}; about {_duration(lo)} to {_duration(hi)} on {ranks} ({basis})"
 
 
 def _duration(seconds):
