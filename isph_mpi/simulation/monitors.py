@@ -66,7 +66,9 @@ import numpy as np
 from mpi4py import MPI
 
 from ..model import geometry
+from ..model.case import sensor_site
 from ..physics.indicator import carried_pressure, carried_pressure_sums, column_top, fluid_indicator
+from ..physics.kinds import WALL
 
 
 class Monitors:
@@ -228,8 +230,6 @@ class Monitors:
     def _first_row(self, k):
         """For probe ``k``'s wall segment: the owned wall particles of the first boundary row
         (dx/2 behind the line) along the segment, and their distance along it from the probe."""
-        from ..physics.kinds import WALL
-
         a, t, n, s_p, length = self._sensor_sites[k]
         o = self.sim.owned
         dx = self.case.spacing_m
@@ -243,8 +243,6 @@ class Monitors:
         """This rank's ``[sum p, count]`` per probe over its owned wall particles of the sensor
         patch (module docstring); the patch (its half-width along the wall, at least the distance
         to the nearest row particle) is found at the first call, collectively."""
-        from ..model.case import sensor_site
-
         c = self.case
         dx = c.spacing_m
         if self._sensor_sel is None:
