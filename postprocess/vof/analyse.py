@@ -160,7 +160,7 @@ def binned(T, P, width, T_end):
     return 0.5 * (edges[1:] + edges[:-1]), np.array([time_mean(T, P, a, b) for a, b in zip(edges[:-1], edges[1:])])
 
 
-def measures(T, P, alpha_floor):
+def measures(T, P, alpha_wall):
     first = np.flatnonzero(P > 0.35)
     t035 = float(T[first[0]]) if len(first) else float("nan")
     Pf = box_filter(T, P, 0.01)
@@ -168,7 +168,7 @@ def measures(T, P, alpha_floor):
     k = int(np.argmax(np.where(sel, Pf, -np.inf)))
     sel2 = (T >= 5.0) & (T <= 7.0)
     k2 = int(np.argmax(np.where(sel2, P, -np.inf))) if sel2.any() else None
-    wet = np.flatnonzero(alpha_floor > 0.5)
+    wet = np.flatnonzero(alpha_wall.max(axis=1) > 0.5)
     out = [
         ("first_max_box0.01", float(Pf[k]), "P", "largest P over 2.5 <= T <= 3.2, P box-filtered over 0.01 in T"),
         ("first_max_box0.01_T", float(T[k]), "T", "its time"),
@@ -179,7 +179,7 @@ def measures(T, P, alpha_floor):
         ("plateau_after_impact", time_mean(T, P, t035 + 0.11, t035 + 0.26) if np.isfinite(t035) else float("nan"),
          "P", "time-weighted mean over 0.11-0.26 after the first T with P > 0.35"),
         ("water_at_wall_T", float(T[wet[0]]) if len(wet) else float("nan"), "T",
-         "first T with alpha.water > 0.5 in the far wall's floor cell"),
+         "first T with alpha.water > 0.5 in a cell on the far wall"),
     ]
     if k2 is not None and T[-1] >= 7.0:
         out += [("second_peak", float(P[k2]), "P", "largest P over 5 <= T <= 7 (unfiltered)"),
@@ -239,8 +239,7 @@ def analyse_buchner(case, geo, tag, out, argv, info):
 
     # summary
     P02, _ = series["p_02H"]
-    j0 = 0
-    meas = measures(T, P02, alpha[:, j0])
+    meas = measures(T, P02, alpha)
     head = header(geo, info, argv, f"VOF reference, Buchner dam break at {cell}: measures of P at 0.2 H, "
                   "taken of the series at every time step (postprocess/dambreak_pressure.py's measures)",
                   ["measure", "value", "unit (P = p/(rho g H), T = t sqrt(g/H))", "definition"])
