@@ -170,7 +170,7 @@ def measures(T, P, alpha_wall):
     k2 = int(np.argmax(np.where(sel2, P, -np.inf))) if sel2.any() else None
     wet = np.flatnonzero(alpha_wall.max(axis=1) > 0.5)
     out = [
-        ("first_max_box0.01", float(Pf[k]), "P", "largest P over 2.5 <= T <= 3.2, P box-filtered over 0.01 in T"),
+        ("first_max_box0.01", float(Pf[k]), "P", "largest P over 2.5 <= T <= 3.2 of P box-filtered over 0.01 in T"),
         ("first_max_box0.01_T", float(T[k]), "T", "its time"),
         ("mean_3_5", time_mean(T, P, 3.0, 5.0), "P", "time-weighted mean of P over 3 <= T <= 5"),
         ("first_above_0.35", t035, "T", "first T with P > 0.35"),
@@ -246,7 +246,7 @@ def analyse_buchner(case, geo, tag, out, argv, info):
     with open(out / f"{tag}_summary.csv", "w") as f:
         f.write(head + "measure,value,unit,definition\n")
         for name, v, unit, d in meas:
-            f.write(f"{name},{v:.4f},{unit},{d}\n")
+            f.write(f"{name},{v:.4f},{unit},{d.replace(',', ';')}\n")
     print(f"wrote {out / f'{tag}_summary.csv'}")
     for name, v, unit, _ in meas:
         print(f"  {name} = {v:.4f} {unit}")
