@@ -41,7 +41,7 @@ def test_points_file_builds_the_walls_of_the_inline_points(tmp_path):
         from_file = load_case(case)
         assert from_file.walls == inline.walls
         assert from_file.files == ((name, tmp_path / name),)
-        same = dataclasses.replace(from_file, text=inline.text, path=inline.path, files=())
+        same = dataclasses.replace(from_file, text=inline.text, path=inline.path, files=(), files_sha256=())
         assert same == inline
 
 
@@ -91,3 +91,38 @@ def test_example_case_with_both_files_checks(tmp_path):
     case = _write(tmp_path, "c.toml", text)
     r = run_isph(["check", case, "--spacing", "0.05"], cwd=tmp_path, timeout=120)
     assert r.returncode == 0 and "valid" in r.stdout, r.stderr[-2000:]
+
+
+def test_the_case_hash_covers_the_files_it_names(tmp_path):
+    """A changed bathymetry file changes the case's SHA-256 (which a restart checks), as a
+    changed case file does; a case that names no file hashes its text alone."""
+    import hashlib
+
+    _write(tmp_path, "flume.csv", "0 3\n0 0.268\n1 0\n2 -1\n7 -1\n7 3\n")
+    path = _write(tmp_path, "c.toml", HEINRICH.replace(WALL, 'points_file = "flume.csv"'))
+    first = load_case(path).sha256
+    assert load_case(path).sha256 == first
+    _write(tmp_path, "flume.csv", "0 3\n0 0.268\n1 0\n2 -1.01\n7 -1\n7 3\n")  # the toe 1 cm lower
+    assert load_case(path).sha256 != first
+    inline = load_case(ROOT / "runs" / "heinrich1992.toml")
+    assert inline.sha256 == hashlib.sha256(inline.text.encode()).hexdigest()
+
+
+def test_the_run_folder_holds_the_files_its_case_names(tmp_path):
+    """The run's copy of the case, with the files copied beside it, loads the same case with the
+    same hash; a file named from outside the case's folder is reported, not copied."""
+    from isph_mpi.simulation.run import copy_case_files
+
+    _write(tmp_path / "case", "data/flume.csv", "0 3\n0 0.268\n1 0\n2 -1\n7 -1\n7 3\n")
+    path = _write(tmp_path / "case", "c.toml", HEINRICH.replace(WALL, 'points_file = "data/flume.csv"'))
+    case = load_case(path)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "case.toml").write_text(case.text)
+    assert copy_case_files(case, out) == []
+    again = load_case(out / "case.toml")
+    assert again.walls == case.walls and again.sha256 == case.sha256
+    _write(tmp_path, "flume.csv", "0 3\n0 0.268\n1 0\n2 -1\n7 -1\n7 3\n")
+    outside = load_case(_write(tmp_path / "case", "d.toml", HEINRICH.replace(WALL, 'points_file = "../flume.csv"')))
+    assert copy_case_files(outside, tmp_path / "run2") == ["../flume.csv"]
+    assert not (tmp_path / "run2").exists()

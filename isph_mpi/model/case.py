@@ -7,6 +7,7 @@ and the fix; the command line turns it into one line on stderr and exit status 2
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -160,6 +161,8 @@ class Case:
     #: the files the case names (points_file, polygon_file, table_file): (the name as the case gives
     #: it, the path it was read from), for a copy of the case elsewhere to carry them along
     files: tuple = ()
+    #: the SHA-256 of each of ``files`` as it was read, in the same order
+    files_sha256: tuple = ()
 
     @property
     def h_m(self) -> float:
@@ -187,10 +190,14 @@ class Case:
 
     @property
     def sha256(self) -> str:
-        """SHA-256 of the case file's text (provenance; a restart checks it)."""
-        import hashlib
-
-        return hashlib.sha256(self.text.encode()).hexdigest()
+        """SHA-256 of the case file's text and, where it names files (``files``), of their names
+        and contents as read: provenance, and what a restart checks, so that a changed
+        bathymetry file is noticed like a changed case file. A case that names no file hashes its
+        text alone."""
+        h = hashlib.sha256(self.text.encode())
+        for (name, _), digest in zip(self.files, self.files_sha256):
+            h.update(f"\0{name}\0{digest}".encode())
+        return h.hexdigest()
 
     def with_overrides(self, spacing_m=None, end_s=None, realisation=None) -> "Case":
         """A copy with the command line's ``--spacing`` (m), ``--end-time`` (s) and
@@ -1020,6 +1027,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
                             d["stop_time_s"], d["shape"], outline_key))
     files = [(tab[key], _beside(tab[key], path)) for tab in [*raw.get("walls", []), *raw.get("slides", [])]
              for key in ("points_file", "polygon_file", "table_file") if tab.get(key)]
+    files_sha256 = tuple(hashlib.sha256(f.read_bytes()).hexdigest() for _, f in files)  # read and checked above
     wave = _initial_wave(raw["initial_wave"], water) if "initial_wave" in raw else None
     beach = sec["runup"]["beach_m"]
     beach = tuple(_number_list(f"runup.beach_m[{i}]", b, 2) for i, b in enumerate(beach)) if beach else None
@@ -1085,7 +1093,7 @@ def parse_case(text: str, path: Path | None = None) -> Case:
         slides=tuple(slides), runup_beach_m=beach, initial_wave=wave,
         checkpoint_enabled=sec["checkpoint"]["enabled"], checkpoint_interval_s=sec["checkpoint"]["interval_s"],
         checkpoint_wall_interval_s=sec["checkpoint"]["wall_interval_s"], checkpoint_keep=sec["checkpoint"]["keep"],
-        files=tuple(files),
+        files=tuple(files), files_sha256=files_sha256,
     )
     _check_geometry(case)
     return case

@@ -5,6 +5,7 @@ import logging
 import os
 import platform
 import resource
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -48,6 +49,27 @@ def provenance(case, comm, solver):
         "command": sys.argv,
         "host": platform.node(),
     }
+
+
+def copy_case_files(case, out):
+    """Copy the files the case names (``case.files``: bathymetry, outlines, motion tables) into
+    the run folder ``out`` at the paths the case names them by, beside the run's copy of the case
+    (``out/case.toml``), so that the folder holds what builds the run again and its case.toml
+    loads the same case, with the same hash a restart checks. A name that is absolute needs no
+    copy; one that leaves the case's folder (``..``) cannot be placed beside the copy and is
+    returned (the run logs it)."""
+    outside = []
+    for name, src in case.files:
+        rel = Path(name)
+        if rel.is_absolute():
+            continue
+        if ".." in rel.parts:
+            outside.append(name)
+            continue
+        dst = Path(out) / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+    return outside
 
 
 def peak_rss_bytes():
@@ -170,6 +192,8 @@ def run_case(case, out_dir, comm=MPI.COMM_WORLD, write_vtk=True, max_steps=None,
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "case.toml", case.text)
+        for name in copy_case_files(case, out):
+            log.warning("%s lies outside the case's folder: the run folder's case.toml does not find it", name)
         write_json(out / "provenance.json", prov)
         log.info("case %s: %d fluid + %d boundary particles on %d ranks, dx = %g m%s",
                  case.name, n_fluid, n_total - n_fluid, comm.Get_size(), case.spacing_m,
