@@ -108,9 +108,28 @@ def _near(ref, d):
 # impact), run on the development machine: the largest count of fluid particles faster than
 # 8.9 m/s in the 0.05 s snapshots after the impact, when, and the fastest particle
 PYSPH_2CM = "PySPH at dx = 2 cm: WCSPH 62 (t = 0.80 s), up to 11.6 m/s; EDAC 99 (0.80 s), up to 13.2 m/s"
-# interFoam (OpenFOAM v1912, VOF with air; README, Validation) on the same flow: the water
-# faster than 8.9 m/s at 0.80 s (0.041 m^2 with 2 cm cells, 0.040 with 1 cm), in particles of dx^2
-VOF_FAST = "VOF (interFoam): the water of 103 (2 cm cells) and of 398 (1 cm) at 0.80 s, up to 16.1 and 14.3 m/s"
+VOF_DATA = ROOT / "postprocess" / "vof" / "data"
+
+
+def vof_fast_reference(folder=VOF_DATA, t_s=0.80):
+    """The VOF reference of the 1 m x 2 m jet, from the committed interFoam solutions
+    (``postprocess/vof/data/column_1x2m_<N>cm_fast_water.csv``, made by postprocess/vof/run.sh):
+    the area of the water faster than 2 sqrt(g H) at ``t_s`` in particles of the cell's size
+    squared, and its fastest water, for each cell size there is."""
+    import re
+
+    parts = []
+    for path in sorted(Path(folder).glob("column_1x2m_*cm_fast_water.csv"), reverse=True):
+        cell = float(re.search(r"_(\d+(?:\.\d+)?)cm_", path.name).group(1)) / 100.0
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+        rows = np.genfromtxt(lines, delimiter=",", names=True)
+        row = rows[np.argmin(np.abs(rows["t_s"] - t_s))]
+        parts.append(f"the water of {row['fast_area_m2'] / cell ** 2:.0f} ({100 * cell:g} cm cells) "
+                     f"at {row['t_s']:.2f} s, up to {row['max_fast_speed_m_s']:.1f} m/s")
+    return "VOF (interFoam, postprocess/vof/data): " + ("; ".join(parts) if parts else "no data committed")
+
+
+VOF_FAST = vof_fast_reference()
 
 #: Every band the validation holds, beside its reference: the one table the items score against
 #: and the report prints (the issues' "must show"; the README's figures come from the report).
