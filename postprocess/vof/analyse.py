@@ -161,6 +161,9 @@ def binned(T, P, width, T_end):
 
 
 def measures(T, P, alpha_wall):
+    def tmean(a, b):  # NaN unless the run covers the whole window
+        return time_mean(T, P, a, b) if T[0] <= a and T[-1] >= b else float("nan")
+
     first = np.flatnonzero(P > 0.35)
     t035 = float(T[first[0]]) if len(first) else float("nan")
     Pf = box_filter(T, P, 0.01)
@@ -170,14 +173,15 @@ def measures(T, P, alpha_wall):
     k2 = int(np.argmax(np.where(sel2, P, -np.inf))) if sel2.any() else None
     wet = np.flatnonzero(alpha_wall.max(axis=1) > 0.5)
     out = [
-        ("first_max_box0.01", float(Pf[k]), "P", "largest P over 2.5 <= T <= 3.2 of P box-filtered over 0.01 in T"),
+        ("first_max_box0.01", float(Pf[k]) if T[-1] >= 3.2 else float("nan"), "P", "largest P over 2.5 <= T <= 3.2 of P box-filtered over 0.01 in T"),
         ("first_max_box0.01_T", float(T[k]), "T", "its time"),
-        ("mean_3_5", time_mean(T, P, 3.0, 5.0), "P", "time-weighted mean of P over 3 <= T <= 5"),
+        ("mean_3_5", tmean(3.0, 5.0), "P", "time-weighted mean of P over 3 <= T <= 5"),
         ("first_above_0.35", t035, "T", "first T with P > 0.35"),
-        ("mean_2.70_2.85", time_mean(T, P, 2.70, 2.85), "P", "time-weighted mean over 2.70 <= T <= 2.85"),
-        ("mean_3.0_3.5", time_mean(T, P, 3.0, 3.5), "P", "time-weighted mean over 3.0 <= T <= 3.5"),
-        ("plateau_after_impact", time_mean(T, P, t035 + 0.11, t035 + 0.26) if np.isfinite(t035) else float("nan"),
+        ("mean_2.70_2.85", tmean(2.70, 2.85), "P", "time-weighted mean over 2.70 <= T <= 2.85"),
+        ("mean_3.0_3.5", tmean(3.0, 3.5), "P", "time-weighted mean over 3.0 <= T <= 3.5"),
+        ("plateau_after_impact", tmean(t035 + 0.11, t035 + 0.26) if np.isfinite(t035) else float("nan"),
          "P", "time-weighted mean over 0.11-0.26 after the first T with P > 0.35"),
+        ("end_T", float(T[-1]), "T", "the run's end (a mean whose window it does not reach is nan)"),
         ("water_at_wall_T", float(T[wet[0]]) if len(wet) else float("nan"), "T",
          "first T with alpha.water > 0.5 in a cell on the far wall"),
     ]
