@@ -746,8 +746,11 @@ def render_report(record):
         seconds = sum(run["wall_seconds"] for run in entry["runs"])
         table.append(f"| {entry['label']} | {entry['spacing']} | {end} | {met} of {len(scored_rows)} | {cell}"
                      f"{_duration(seconds)} |")
+    # the record's own time, or its runs' where items run later (``--only``) were merged into it
+    runs_seconds = sum(run["wall_seconds"] for entry in items.values() for run in entry["runs"])
     table.append(f"| all | | {n_reached} of {len(items)} | {n_met} of {n_scored} | "
-                 + (f"{n_quick} of {n_miss} | " if quick else "") + f"{record['wall_seconds'] / 60:.0f} min |")
+                 + (f"{n_quick} of {n_miss} | " if quick else "")
+                 + f"{max(record['wall_seconds'], runs_seconds) / 60:.0f} min |")
     lines += ["## Summary", "",
               f"Targets met: {n_met} of {n_scored} scored figures. Reaching the simulated end time is the "
               "precondition of a case's figures, not one of them: it is counted apart "
