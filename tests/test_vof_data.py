@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
+from isph_mpi.checks.analysis import read_series
 
 pytestmark = pytest.mark.serial
 
@@ -21,9 +22,7 @@ COLUMN_FAST = sorted(DATA.glob("column_1x2m_*_fast_water.csv"))
 
 def _csv(path):
     """(column names, {name: array}) of a data file: '#' lines, a header line, numbers."""
-    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
-    names = lines[0].split(",")
-    a = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    names, a = read_series(path)
     return names, {n: a[:, k] for k, n in enumerate(names)}
 
 

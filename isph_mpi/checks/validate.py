@@ -40,6 +40,7 @@ import datetime
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -50,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cmdline import OneLineParser
+from .analysis import read_series
 from ..io.output import read_snapshots
 from ..physics.kinds import FLUID
 from ..host import git_hash, machine
@@ -116,14 +118,11 @@ def vof_fast_reference(folder=VOF_DATA, t_s=0.80):
     (``postprocess/vof/data/column_1x2m_<N>cm_fast_water.csv``, made by postprocess/vof/run.sh):
     the area of the water faster than 2 sqrt(g H) at ``t_s`` in particles of the cell's size
     squared, and its fastest water, for each cell size there is."""
-    import re
-
     parts = []
     for path in sorted(Path(folder).glob("column_1x2m_*cm_fast_water.csv"), reverse=True):
         cell = float(re.search(r"_(\d+(?:\.\d+)?)cm_", path.name).group(1)) / 100.0
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-        rows = np.genfromtxt(lines, delimiter=",", names=True)
-        row = rows[np.argmin(np.abs(rows["t_s"] - t_s))]
+        names, rows = read_series(path)
+        row = dict(zip(names, rows[np.argmin(np.abs(rows[:, names.index("t_s")] - t_s))]))
         parts.append(f"the water of {row['fast_area_m2'] / cell ** 2:.0f} ({100 * cell:g} cm cells) "
                      f"at {row['t_s']:.2f} s, up to {row['max_fast_speed_m_s']:.1f} m/s")
     return "VOF (interFoam, postprocess/vof/data): " + ("; ".join(parts) if parts else "no data committed")

@@ -50,13 +50,9 @@ owned and halo particles, and the results are combined with one reduction.
   patch and the sampling), beside ``pressure.csv``, which stays as it was for its readers. Before
   the first step the wall particles carry no pressure (0).
 
-  What the two readings measure (docs/notes/wall_pressure_measurement.md, H/60): at an impact
-  the sensor reads the Neumann extension of the free-surface particles that reach the wall
-  first, which grows as 1/dt (Lobovsky p1 raw 33 / 73 / 136 rho g H at CFL 0.2 / 0.1 / 0.05,
-  impulse 1.77 / 2.08 / 2.93, measured 1.07), while the probe's impulse holds (1.16 / 1.18 /
-  1.21) and its raw peak grows as dt^-0.65. On Buchner at CFL 0.2 the sensor reads the window
-  near the experiment (box-filtered first maximum 0.62-0.67, mean over [3, 5] 0.52; measured
-  0.69, 0.55), the probe 0.42-0.43 and 0.45, but the sensor's first maximum grows at CFL 0.1.
+  What the two readings measure differs at an impact: the sensor carries the wall's Neumann
+  extension, whose one-step answer to an approach grows as 1/dt, the probe the fluid's own
+  pressure, whose impulse holds with the step (docs/notes/wall_pressure_measurement.md).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """

@@ -88,6 +88,17 @@ def foam(path, cls, obj, body):
     path.write_text(HEADER.format(cls=cls, loc=path.parent.name, obj=obj) + body)
 
 
+#: the block's faces (vertex numbers of blockMeshDict's one hex): name, patch type, faces
+PATCHES = (("leftWall", "wall", "(0 4 7 3)"), ("rightWall", "wall", "(2 6 5 1)"), ("lowerWall", "wall", "(1 5 4 0)"),
+           ("atmosphere", "patch", "(3 7 6 2)"), ("frontAndBack", "empty", "(0 3 2 1) (4 5 6 7)"))
+
+
+def boundary_patches():
+    """blockMeshDict's boundary entries: the tank's three walls, the open top, the 2-D faces."""
+    return "\n".join(f"    {name}\n    {{\n        type {kind};\n        faces ({faces});\n    }}"
+                     for name, kind, faces in PATCHES)
+
+
 def points_list(pts):
     return "\n".join(f"            ({x:.9g} {y:.9g} {z:.9g})" for x, y, z in pts)
 
@@ -125,31 +136,7 @@ edges
 
 boundary
 (
-    leftWall
-    {{
-        type wall;
-        faces ((0 4 7 3));
-    }}
-    rightWall
-    {{
-        type wall;
-        faces ((2 6 5 1));
-    }}
-    lowerWall
-    {{
-        type wall;
-        faces ((1 5 4 0));
-    }}
-    atmosphere
-    {{
-        type patch;
-        faces ((3 7 6 2));
-    }}
-    frontAndBack
-    {{
-        type empty;
-        faces ((0 3 2 1) (4 5 6 7));
-    }}
+{boundary_patches()}
 );
 
 mergePatchPairs
