@@ -2,10 +2,12 @@
 
     python postprocess/vof/analyse.py CASE_DIR [--out postprocess/vof/data] [--tag NAME]
 
-Reads the case's ``case.json`` (make_case.py), its probes (``postProcessing/*/0/``) and, for
-the column, the ASCII fields it wrote (a small reader below: ``internalField`` of a
-volScalarField / volVectorField, uniform or nonuniform, uncompressed). The cells of a one-block
-blockMesh are numbered x fastest, then y, so their centres follow from case.json.
+Reads the case's ``case.json`` (make_case.py), its probes (``postProcessing/<name>/<start>/``:
+every start-time folder, so a run continued from a written time is read whole, see
+read_probe_series) and, for the column, the ASCII fields it wrote (a small reader below:
+``internalField`` of a volScalarField / volVectorField, uniform or nonuniform, uncompressed).
+The cells of a one-block blockMesh are numbered x fastest, then y, so their centres follow from
+case.json.
 
 * ``buchner``: ``<tag>_p02H.csv``, P = p/(rho g H) at each probe height of the case file (0.2 H:
   linear in y between the two wall cells' centres around it) against T = t sqrt(g/H), as the
@@ -66,6 +68,31 @@ def read_probes(path):
     return a[idx, 0], a[idx, 1:], np.array(locs)
 
 
+def read_probe_series(case, name, field):
+    """The probes of ``field`` in ``postProcessing/<name>/<start>/`` over every start-time folder.
+
+    A run continued from a written time (startFrom latestTime) writes its probes to a folder
+    named after its start time. The folders are read in time order; each later one replaces the
+    earlier ones' samples from its start time on (an earlier sample at the start time itself is
+    kept when the later folder does not repeat it). Returns read_probes' (times, values,
+    locations), the locations of the first folder.
+    """
+    dirs = sorted(time_dirs(Path(case) / "postProcessing" / name).items())
+    if not dirs:
+        raise FileNotFoundError(f"{case}: no postProcessing/{name}/<time>/ folders")
+    t, v, locs = read_probes(dirs[0][1] / field)
+    for start, d in dirs[1:]:
+        tn, vn, ln = read_probes(d / field)
+        if ln.shape != locs.shape or not np.allclose(ln, locs):
+            raise ValueError(f"{d / field}: probe locations differ from {dirs[0][1] / field}")
+        if len(tn) == 0:
+            continue
+        eps = 1e-9 * max(1.0, abs(start))
+        keep = (t <= start + eps) & (t < tn[0] - eps)
+        t, v = np.r_[t[keep], tn], np.vstack([v[keep], vn])
+    return t, v, locs
+
+
 def read_field(path, n_cells):
     """The internalField of an ASCII OpenFOAM volScalarField or volVectorField: (n,) or (n, 3)."""
     text = Path(path).read_text()
@@ -103,16 +130,39 @@ def time_dirs(case):
     return out
 
 
-def run_info(case):
-    """interFoam's wall-clock time (s), its time steps and its end time, from log.interFoam."""
-    log = Path(case) / "log.interFoam"
-    if not log.exists():
-        return {}
+def _log_info(log):
     text = log.read_text(errors="replace")
     clock = re.findall(r"ClockTime = ([\d.]+) s", text)
-    times = re.findall(r"^Time = ([\d.eE+-]+)", text, re.M)
-    return {"clock_s": float(clock[-1]) if clock else float("nan"), "steps": len(times),
-            "end_s": float(times[-1]) if times else float("nan")}
+    times = np.array([float(v) for v in re.findall(r"^Time = ([\d.eE+-]+)", text, re.M)])
+    start = re.search(r"^Create mesh for time = ([\d.eE+-]+)", text, re.M)
+    return {"clock_s": float(clock[-1]) if clock else float("nan"), "times": times,
+            "start_s": float(start.group(1)) if start else 0.0}
+
+
+def run_info(case):
+    """interFoam's wall-clock time (s), its time steps and its end time, from log.interFoam.
+
+    A run continued from a written time logs to log.interFoam.restart: then the steps are those of
+    log.interFoam up to the restart's start time and the restart's, the wall clock both runs' sum
+    (the first run's steps past the restart's start, whose samples the restart replaced, included),
+    and ``parts`` says what each run did.
+    """
+    logs = [Path(case) / n for n in ("log.interFoam", "log.interFoam.restart")]
+    parts = [_log_info(log) for log in logs if log.exists()]
+    if not parts:
+        return {}
+    steps = 0
+    for k, part in enumerate(parts):
+        t = part["times"]
+        if k + 1 < len(parts):  # the later run replaces this one's steps after its start
+            t = t[t <= parts[k + 1]["start_s"] + 1e-9]
+        steps += len(t)
+    info = {"clock_s": sum(part["clock_s"] for part in parts), "steps": steps,
+            "end_s": float(parts[-1]["times"][-1]) if len(parts[-1]["times"]) else float("nan")}
+    if len(parts) > 1:
+        info["parts"] = [{"start_s": part["start_s"], "end_s": float(part["times"][-1]) if len(part["times"]) else float("nan"),
+                          "steps": len(part["times"]), "clock_s": part["clock_s"]} for part in parts]
+    return info
 
 
 def header(geo, info, argv, what, columns):
@@ -131,8 +181,16 @@ def header(geo, info, argv, what, columns):
         f"python postprocess/vof/analyse.py CASE_DIR), here python postprocess/vof/analyse.py {' '.join(map(str, argv))}",
     ]
     if info:
-        lines.append(f"interFoam: {info['steps']} time steps to t = {info['end_s']:.4g} s, "
-                     f"{info['clock_s']:.0f} s wall clock on 1 core of a 2-core machine")
+        line = (f"interFoam: {info['steps']} time steps to t = {info['end_s']:.4g} s, "
+                f"{info['clock_s']:.0f} s wall clock on 1 core of a 2-core machine")
+        if "parts" in info:
+            first, *rest = info["parts"]
+            line += (f" (run to t = {first['end_s']:.4g} s in {first['steps']} steps and {first['clock_s']:.0f} s, then "
+                     + ", then ".join(f"continued from its fields at t = {r['start_s']:.4g} s (startFrom latestTime; "
+                                      f"log.interFoam.restart) to t = {r['end_s']:.4g} s in {r['steps']} steps and "
+                                      f"{r['clock_s']:.0f} s" for r in rest)
+                     + "; the probes after each restart's start are the restart's)")
+        lines.append(line)
     lines += ["columns: " + "; ".join(columns)]
     return "".join(f"# {s}\n" for s in lines)
 
@@ -195,8 +253,8 @@ def analyse_buchner(case, geo, tag, out, argv, info):
     H, g = geo["H_m"], geo["g_m_s2"]
     scale_t = math.sqrt(g / H)
     pg = geo["rho_water"] * g * H
-    t, p, locs = read_probes(Path(case) / "postProcessing/wallProbes/0/p")
-    ta, alpha, _ = read_probes(Path(case) / "postProcessing/wallProbes/0/alpha.water")
+    t, p, locs = read_probe_series(case, "wallProbes", "p")
+    ta, alpha, _ = read_probe_series(case, "wallProbes", "alpha.water")
     n = min(len(t), len(ta))
     t, p, alpha = t[:n], p[:n], alpha[:n]
     y = locs[:, 1]
@@ -271,7 +329,7 @@ def front_of(x, alpha_row):
 
 
 def analyse_column(case, geo, tag, out, argv, info):
-    t, alpha, locs = read_probes(Path(case) / "postProcessing/floorProbes/0/alpha.water")
+    t, alpha, locs = read_probe_series(case, "floorProbes", "alpha.water")
     x = locs[:, 0]
     front = np.array([front_of(x, row) for row in alpha])
     L = geo["length_m"]
