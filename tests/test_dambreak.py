@@ -117,3 +117,25 @@ def test_peer_case_front_at_a_quarter_second():
     print(f"front at 0.25 s: {x_front:.4f} m")
     assert abs(x_front / 1.63 - 1) < 0.02
     assert comm.allreduce(sim.counters.wall_crossings) == 0
+
+
+# The kinetic energy the collision model takes from the Koshizuka & Oka dam break at a/20 over
+# its wall impact (to 0.5 s), J per m of width, with the published pair (0.85 dx, e = 0.2):
+# 1.666-1.676 over three starts on 1 rank, 1.655 on 2: 2.7 % of the column's potential energy.
+# It notices a change of either coefficient: e = 0.4 / 0.6 gave 1.63 / 2.11-2.31, r_c = 0.75 /
+# 0.95 dx 0.85 / 3.85 (docs/notes/collisions.md).
+COLLISION_ENERGY = (1.667, 0.02)
+
+
+def test_collision_model_removes_its_measured_share_of_the_impact_energy():
+    """The collision model still acts in the shipped cases; what it changes is pinned by the
+    kinetic energy it removes over an impact, so that a change of its coefficients shows."""
+    comm = MPI.COMM_WORLD
+    sim = Simulation(case("dambreak", spacing_m=0.0073, end_s=0.5), comm)
+    sim.initialise()
+    run_to(sim, 0.5)
+    energy = comm.allreduce(sim.counters.collision_energy)
+    fluid = sim.owned.kind == FLUID
+    potential = comm.allreduce(float(np.sum(sim.owned.m[fluid]))) * G * A  # the 2a-tall column's centroid at y = a
+    print(f"collision energy {energy:.4f} J/m ({100 * energy / potential:.2f} % of the initial potential energy)")
+    assert abs(energy / COLLISION_ENERGY[0] - 1) < COLLISION_ENERGY[1]

@@ -322,6 +322,9 @@ def health_rows(summary, end_s):
     if summary.get("collision_particle_steps"):
         rows.append(Row("particle-steps changed by the collision model (solver.collision_distance)",
                         str(summary["collision_particle_steps"]), "", ""))
+        if "collision_energy_removed_J_per_m" in summary:
+            rows.append(Row("kinetic energy the collision model removed (J per m of width)",
+                            f"{summary['collision_energy_removed_J_per_m']:.4g}", "", ""))
     if summary.get("no_penetration_particle_steps"):
         rows.append(Row("particle-steps changed by the kinematic wall condition (solver.wall_no_penetration)",
                         str(summary["no_penetration_particle_steps"]), "", ""))

@@ -175,6 +175,7 @@ class Counters:
     clamped: int = 0  # fluid whose negative pressure was clamped to 0
     no_penetration: int = 0  # fluid changed by the kinematic wall condition
     collisions: int = 0  # fluid changed by the collision model
+    collision_energy: float = 0.0  # kinetic energy the collision model removed, J per m of width
     fast_steps: int = 0  # fluid faster than Simulation.fast_speed
 
     #: each counter's key in summary.json
@@ -182,7 +183,7 @@ class Counters:
         "speed_limited": "speed_limited_particle_steps", "pushed_out": "pushed_out_of_walls_and_slides",
         "wall_crossings": "wall_crossings", "clamped": "negative_pressure_clamped_particle_steps",
         "no_penetration": "no_penetration_particle_steps", "collisions": "collision_particle_steps",
-        "fast_steps": "fast_particle_steps"}
+        "collision_energy": "collision_energy_removed_J_per_m", "fast_steps": "fast_particle_steps"}
 
     def totals(self, comm):
         """{counter: sum over the ranks of ``comm``} (collective)."""
@@ -493,7 +494,7 @@ class Simulation:
         rho_n, rho_wall_n = self._density_at_rn(at_n)
         nu_t, self.nu_t_max = self._eddy_viscosity(at_n)
         v_star = self._predict(dt, at_n, nu_t, fluid)
-        v_star += self._collisions(at_n, self.counters)
+        v_star += self._collisions(at_n, v_star, self.counters)
         x_star = self._move_to_r_star(dt, v_star, moves)
         star = self._halo_at_r_star(at_n, x_star, v_star)
         del at_n  # the r^n pairs (the step's largest arrays) are done with
@@ -598,15 +599,19 @@ class Simulation:
             v_star[fluid] += dt * (self.g + visc[fluid])
         return v_star
 
-    def _collisions(self, at_n, counters):
+    def _collisions(self, at_n, v_star, counters):
         """3b. The velocity change (n_local, 2) of inelastic collisions of approaching close pairs
         at r^n (physics/collision.py; gravity cancels in the relative velocities, so u^n serves
-        for u*), zero for walls and slides; counted in ``counters.collisions``."""
+        for u*), zero for walls and slides; counted in ``counters.collisions``, and the kinetic
+        energy it takes from u* (J per m of width) in ``counters.collision_energy``: what the
+        model still changes, as a figure of the flow's energy budget."""
         c, pr, pairs = self.case, at_n.particles, at_n.pairs
         if c.collision_distance <= 0:
             return 0.0
         with self.timers("predictor"):
             dv, changed = collision_velocity_change(pr, pairs, c.collision_distance * self.dx, c.collision_restitution)
+            m = pr.m[:len(dv)]
+            counters.collision_energy -= float(0.5 * np.sum(m * np.sum(dv * (2.0 * v_star + dv), axis=1)))
         counters.collisions += changed
         return dv
 
