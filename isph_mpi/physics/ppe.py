@@ -114,8 +114,10 @@ def own_tangent_gradient(gx0, gy0, fx, fy, nx, ny):
 
 
 @nb.njit(cache=True, inline="always")
-def neumann_dp(i, j, x_ij, y_ij, particles, resp):
-    """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair).
+def neumann_dp(i, j, x_ij, y_ij, particles, resp, approach=True):
+    """``p_i - p_j`` of a fluid particle ``i`` and a boundary particle ``j`` (Neumann pair);
+    with ``approach=False`` without the approach term ``r / max(dt, t_resp)`` (the continuous
+    problem's ``dp/dn = rho0 (g - a_j) . n`` at a wall: :func:`boundary_pressure`).
 
     ``particles.v`` holds u*_i and the boundary's velocity u_j, ``particles.normal[j]`` its
     normal. In ``resp``: ``g_minus_a[j]`` is gravity minus the boundary's acceleration,
@@ -137,7 +139,8 @@ def neumann_dp(i, j, x_ij, y_ij, particles, resp):
         if g2 > 0.0:
             lam = min(max((g_minus_a[i, 0] * gx0 + g_minus_a[i, 1] * gy0) / g2, 0.0), 1.0)
     return extension_dp(x_ij, y_ij, u_star[i, 0] - u_star[j, 0], u_star[i, 1] - u_star[j, 1],
-                        normal[j, 0], normal[j, 1], gx0, gy0, lam, resp.rho0, resp.dt, t_resp[j])
+                        normal[j, 0], normal[j, 1], gx0, gy0, lam, resp.rho0, resp.dt,
+                        t_resp[j] if approach else np.inf)
 
 
 @nb.njit(cache=True)
@@ -286,10 +289,20 @@ def assemble_ppe(particles, pairs, resp, rows, h):
 
 @nb.njit(cache=True)
 def boundary_pressure(particles, p, pairs, resp):
-    """Pressure (n_local,) of owned boundary particles: the Shepard average over fluid
-    neighbours of the pairwise Neumann value (:func:`neumann_dp`), clamped at 0 (no suction);
-    fluid entries of ``p`` (n_all,) are returned unchanged. ``particles``, ``pairs`` and
-    ``resp`` at r*, as in :func:`assemble_ppe` (``pairs.w`` the kernel values)."""
+    """Pressure (n_local,) of owned boundary particles, the wall load that the VTK files, the
+    wall sensors and the boundary's pressure field report: the Shepard average over fluid
+    neighbours of the solved fluid pressure extended to the boundary particle with the
+    continuous problem's Neumann condition, ``p_j = p_i + rho0 [(g0 . n) n + lambda_i g0_t] .
+    (x_j - x_i)`` (:func:`neumann_dp` without its approach term; Adami et al. 2012's wall
+    pressure), clamped at 0 (no suction). Fluid entries of ``p`` (n_all,) are returned unchanged.
+    ``particles``, ``pairs`` and ``resp`` at r*, as in :func:`assemble_ppe` (``pairs.w`` the
+    kernel values).
+
+    The approach term ``rho0 r / dt`` of the PPE's pairs is the discrete stop of a particle's
+    residual approach, which the approximate projection leaves at every step: counted as
+    wall pressure it grew as the step shrank (Lobovsky p1 at H/60, box-filtered peak 24.9 / 46.5
+    at CFL 0.2 / 0.1), without it the reading holds (3.4 / 4.3, impulse 1.05 / 0.98; measured
+    2.84 and 1.07). Measurements: docs/notes/wall_pressure_measurement.md."""
     x, kind = particles.x, particles.kind
     nbr_ptr, nbr_idx, n_local, pw = pairs.ptr, pairs.idx, pairs.n_local, pairs.w
     out = p[:n_local].copy()
@@ -304,7 +317,7 @@ def boundary_pressure(particles, p, pairs, resp):
                 continue
             x_ij, y_ij, _ = pair_offset(x, i, x, j)
             wij = pw[k]  # W is symmetric: the pair (j, i) of j's list
-            dp = neumann_dp(i, j, x_ij, y_ij, particles, resp)
+            dp = neumann_dp(i, j, x_ij, y_ij, particles, resp, False)
             s += wij * max(p[i] - dp, 0.0)
             ws += wij
         out[j] = max(s / ws, 0.0) if ws > 0.0 else 0.0
