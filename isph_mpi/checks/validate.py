@@ -137,6 +137,7 @@ TARGETS = {
     "run.wall_crossings": Target("0", "<= 1e-5", lambda v: v <= 1e-5),
     "still_tank.pressure_rms_pa": Target("0", "< 1 Pa (1 % of rho g dx/2)", lambda v: v < 1.0),
     "still_tank.speed_m_s": Target("0", "< 1e-3", lambda v: v < 1e-3),
+    "still_tank.wall_pressure_rms": Target("0", "< 1 % of rho g H", lambda v: v < 0.01),
     "front_1x2m.front_m": Target("1.62-1.64 (DualSPHysics, PySPH SISPH, SPlisHSPlasH)", "1.63 +- 2 %",
                                  _within(1.63, 0.02)),
     "front_1x2m.fast_after_impact": Target(f"{PYSPH_2CM}; {VOF_FAST}", "<= 20", lambda n: n <= 20),
@@ -352,9 +353,18 @@ def still_tank(v: Validation):
     err = d["pressure"][fl] - 1000.0 * G * (1.0 - x[fl, 1])
     rms = float(np.sqrt(np.mean(err ** 2)))
     umax = float(np.hypot(*d["velocity"][fl, :2].T).max())
+    # the boundary particles below the water with fluid within 2h (the deepest wall layer has none)
+    xb, xf = x[~fl, :2], x[fl, :2]
+    near = np.array([np.min(np.hypot(*(xf - q).T)) for q in xb]) < 2.0 * 1.3 * dx
+    wet = near & (xb[:, 1] < 1.0)
+    wall_err = (d["pressure"][~fl] - 1000.0 * G * (1.0 - xb[:, 1]))[wet] / (1000.0 * G * 1.0)
+    wall_rms = float(np.sqrt(np.mean(wall_err ** 2)))
     it.rows += [scored("still_tank.pressure_rms_pa", f"RMS of p - rho g (H - y) at t = {t:g} s (Pa)", rms,
                        f"{rms:.2f}"),
-                scored("still_tank.speed_m_s", "largest speed at the end (m/s)", umax, f"{umax:.1e}")]
+                scored("still_tank.speed_m_s", "largest speed at the end (m/s)", umax, f"{umax:.1e}"),
+                scored("still_tank.wall_pressure_rms", f"boundary particles below the water with fluid within 2h "
+                       f"({int(wet.sum())}): RMS of p - rho g (H - y) at t = {t:g} s, of rho g H", wall_rms,
+                       f"{100 * wall_rms:.2f} %")]
     it.rows += health_rows(s, 2.0)
     it.runs.append((f"dx = {dx:g} m", s))
     it.label, it.spacing = "Still tank", f"dx = {100 * dx:g} cm"
