@@ -199,27 +199,25 @@ AT_OWN_SPACING = {
     "front_1x2m": (f"README.md at {README_AT}, Validation: the jet after the 1 m x 2 m impact (dx = 1 cm, 2 ranks)",
                    (OwnFigure("most fluid particles faster", "dx = 1 cm", "422 (t = 0.80 s; 414 on 1 rank)", False),)),
     "lobovsky": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Lobovsky at the "
-                 "case's H/60 (one start); the sensor rows: docs/notes/wall_pressure_measurement.md, the wall "
-                 "particles' pressure without the approach term (one start, 1 rank)",
+                 "case's H/60 (one start); the sensor rows: docs/validation_full.md (H/60, three starts, 2 ranks)",
                  (OwnFigure("p1 first rise", "H/dx = 60", "2.42 (one start)", True),
                   OwnFigure("p1 impact peak", "H/dx = 60", "10.1 (a spike at T = 2.84; one start)", False),
                   OwnFigure("p1 as a sensor (the wall particles' pressure over the case's probes.patch_m, sampled "
                             "every probes.interval_s, box-filtered over 0.01 in T): impact peak", "H/dx = 60",
-                            "3.43 (one start); 4.29 at CFL 0.1", True),
-                  OwnFigure("probes.interval_s): impulse", "H/dx = 60", "1.047 (one start); 0.980 at CFL 0.1", True),
-                  OwnFigure("probes.interval_s): first rise", "H/dx = 60", "2.483 (one start)", False),
+                            "2.828 (3.085, 3.123, 2.276); one start at CFL 0.1 / 0.2: 4.29 / 3.43", True),
+                  OwnFigure("probes.interval_s): impulse", "H/dx = 60", "1.010 (0.967, 1.106, 0.957); one start at CFL 0.1 / 0.2: 0.980 / 1.047", True),
+                  OwnFigure("probes.interval_s): first rise", "H/dx = 60", "2.480 (2.489, 2.478, 2.473)", True),
                   OwnFigure("fluid volume change", "H/dx = 60", "-1.1 %", False))),
     "buchner": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Buchner at H/60 "
-                "(two starts); the sensor rows: docs/notes/wall_pressure_measurement.md, the wall particles' "
-                "pressure without the approach term (one start, 1 rank)",
+                "(two starts); the sensor rows: docs/validation_full.md (H/60, three starts, 2 ranks)",
                 (OwnFigure("p_02H first-impact plateau", "H/dx = 60", "0.17, 0.23 (two starts)", False),
                  OwnFigure("p_02H impact time", "H/dx = 60", "2.83, 2.75 (two starts)", False),
                  OwnFigure("p_02H plateau after the run's own impact", "H/dx = 60", "0.19 (one start)", None),
                  OwnFigure("box-filtered over 0.01 in T): first maximum", "H/dx = 60",
-                           "0.411 (one start); 0.460 at CFL 0.1", False),
-                 OwnFigure("probes.interval_s): time mean", "H/dx = 60", "0.441 (one start); 0.403 at CFL 0.1", False),
-                 OwnFigure("probes.interval_s): impact time", "H/dx = 60", "2.688 (one start); 2.587 at CFL 0.1",
-                           True))),
+                           "0.375 (0.353, 0.412, 0.359)", False),
+                 OwnFigure("probes.interval_s): time mean", "H/dx = 60", "0.449 (0.450, 0.451, 0.446)", False),
+                 OwnFigure("probes.interval_s): impact time", "H/dx = 60", "2.800 (2.840, 2.750, 2.808)",
+                           False))),
     "heinrich": (f"README.md at {README_AT}, Validation: Heinrich at 1 cm (53,725 fluid particles, to 3 s, "
                  "12 minutes on 2 cores)",
                  (OwnFigure("g3: RMS difference", "2 cm against 1 cm", "9.1", False),
