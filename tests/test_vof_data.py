@@ -69,6 +69,22 @@ def test_buchner_pressure_at_02H(path):
     assert 2.2 < s["water_at_wall_T"] < s["first_above_0.35"]
     if T[-1] >= 5:
         assert abs(s["mean_3_5"] - plateau) < 0.05
+    if T[-1] >= 7:
+        # the second peak is the series' largest P over 5 <= T <= 7 at every step: no bin's mean above it
+        assert 5.0 <= s["second_peak_T"] <= 7.0
+        assert P[(T >= 5.0) & (T <= 7.0)].max() <= s["second_peak"] + 1e-4
+        assert 0.3 < s["second_peak"] < 5.0
+
+
+def test_buchner_H120_against_H60():
+    """Both resolutions run to T = 8 (H/120 continued from 0.75 s); the mean over 3 <= T <= 5
+    converges (H/120 0.78 against H/60 0.73, +7.6 %). The second peak does not (a 4 ms impact
+    pulse at H/120, 1.59 at T = 6.10, against 0.63 at T = 6.17), so it is not compared."""
+    s60, s120 = (_summary(DATA / f"buchner_H{n}_summary.csv") for n in (60, 120))
+    for s in (s60, s120):
+        assert s["end_T"] >= 7.99 and np.isfinite(s["mean_3_5"]) and np.isfinite(s["second_peak"])
+    assert abs(s120["mean_3_5"] / s60["mean_3_5"] - 1.0) < 0.10
+    assert abs(s120["first_above_0.35"] - s60["first_above_0.35"]) < 0.05
 
 
 @pytest.mark.parametrize("path", BUCHNER, ids=lambda p: p.stem)
