@@ -209,14 +209,15 @@ AT_OWN_SPACING = {
                   OwnFigure("probes.interval_s): first rise", "H/dx = 60", "2.480 (2.489, 2.478, 2.473)", True),
                   OwnFigure("fluid volume change", "H/dx = 60", "-1.1 %", False))),
     "buchner": (f"README.md at {README_AT}, Validation: dam-break probes at other settings, Buchner at H/60 "
-                "(two starts); the sensor rows: docs/validation_full.md (H/60, three starts, 2 ranks)",
+                "(two starts); the sensor rows: docs/validation_full.md (H/60, three starts, 2 ranks) and "
+                "docs/notes/wall_pressure_measurement.md (H/120, three starts, 1 rank)",
                 (OwnFigure("p_02H first-impact plateau", "H/dx = 60", "0.17, 0.23 (two starts)", False),
                  OwnFigure("p_02H impact time", "H/dx = 60", "2.83, 2.75 (two starts)", False),
                  OwnFigure("p_02H plateau after the run's own impact", "H/dx = 60", "0.19 (one start)", None),
                  OwnFigure("box-filtered over 0.01 in T): first maximum", "H/dx = 60",
-                           "0.375 (0.353, 0.412, 0.359)", False),
-                 OwnFigure("probes.interval_s): time mean", "H/dx = 60", "0.449 (0.450, 0.451, 0.446)", False),
-                 OwnFigure("probes.interval_s): impact time", "H/dx = 60", "2.800 (2.840, 2.750, 2.808)",
+                           "0.375 (0.353, 0.412, 0.359); H/120 (1 rank): 0.440", False),
+                 OwnFigure("probes.interval_s): time mean", "H/dx = 60", "0.449 (0.450, 0.451, 0.446); H/120 (1 rank): 0.498, within the band", False),
+                 OwnFigure("probes.interval_s): impact time", "H/dx = 60", "2.800 (2.840, 2.750, 2.808); H/120 (1 rank): 2.760",
                            False))),
     "heinrich": (f"README.md at {README_AT}, Validation: Heinrich at 1 cm (53,725 fluid particles, to 3 s, "
                  "12 minutes on 2 cores)",
