@@ -54,6 +54,8 @@ from ..cmdline import OneLineParser
 from .analysis import read_series
 from ..io.output import read_snapshots
 from ..physics.kinds import FLUID
+from ..physics.neighbours import query_neighbour_lists
+from ..model.case import load_case
 from ..host import git_hash, machine
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: isph_mpi/checks/validate.py
@@ -353,9 +355,10 @@ def still_tank(v: Validation):
     rms = float(np.sqrt(np.mean(err ** 2)))
     umax = float(np.hypot(*d["velocity"][fl, :2].T).max())
     # the boundary particles below the water with fluid within 2h (the deepest wall layer has none)
-    xb, xf = x[~fl, :2], x[fl, :2]
-    near = np.array([np.min(np.hypot(*(xf - q).T)) for q in xb]) < 2.0 * 1.3 * dx
-    wet = near & (xb[:, 1] < 1.0)
+    xb, xf = np.ascontiguousarray(x[~fl, :2]), np.ascontiguousarray(x[fl, :2])
+    h = load_case(folder / "case.toml").h_factor * dx
+    ptr, _ = query_neighbour_lists(xb, xf, len(xf), 2.0 * h)
+    wet = (np.diff(ptr) > 0) & (xb[:, 1] < 1.0)
     wall_err = (d["pressure"][~fl] - 1000.0 * G * (1.0 - xb[:, 1]))[wet] / (1000.0 * G * 1.0)
     wall_rms = float(np.sqrt(np.mean(wall_err ** 2)))
     it.rows += [scored("still_tank.pressure_rms_pa", f"RMS of p - rho g (H - y) at t = {t:g} s (Pa)", rms,

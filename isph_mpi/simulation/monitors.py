@@ -50,9 +50,10 @@ owned and halo particles, and the results are combined with one reduction.
   patch and the sampling), beside ``pressure.csv``, which stays as it was for its readers. Before
   the first step the wall particles carry no pressure (0).
 
-  What the two readings measure differs at an impact: the sensor carries the wall's Neumann
-  extension, whose one-step answer to an approach grows as 1/dt, the probe the fluid's own
-  pressure, whose impulse holds with the step (docs/notes/wall_pressure_measurement.md).
+  Both readings are of the solved fluid pressure: the sensor as the wall particles carry it (its
+  extension to the wall with the continuous Neumann condition, without the PPE pairs' one-step
+  approach term), the probe carried to the point along each particle's corrector gradient
+  (docs/notes/wall_pressure_measurement.md).
 
 Rank 0 appends one line per sample and flushes, so a killed run leaves readable CSV files.
 """
