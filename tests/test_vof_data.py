@@ -88,6 +88,35 @@ def test_buchner_H120_against_H60():
 
 
 @pytest.mark.parametrize("path", BUCHNER, ids=lambda p: p.stem)
+def test_buchner_momentum_closes_on_the_wall_forces(path):
+    """The water's momentum at interFoam's written times against its walls' pressure forces:
+    before the surge reaches the far wall (t <= 0.5 s) the x-momentum is the left wall's impulse
+    (the column at rest starts from rho g H^2 / 2); over 0.5-0.75 s the far wall's impulse (its
+    force series, integrated) is the left wall's less the change of Mx, within 3 %. The
+    reference docs/notes/wall_pressure_measurement.md holds isph_mpi's runs against."""
+    rho_g, H = 1000.0 * 9.81, 0.6
+    _, m = _csv(path.with_name(path.name.replace("_p02H", "_momentum")))
+    _, f = _csv(path.with_name(path.name.replace("_p02H", "_wall_force")))
+    t, Mx, FL, FF = m["t"], m["Mx"], m["F_left"], m["F_far"]
+    assert t[0] == pytest.approx(0.25) and t[1] == pytest.approx(0.5) and t[2] == pytest.approx(0.75)
+    assert np.all(np.abs(FF[:2]) < 0.01 * rho_g * H * H / 2), "force on the far wall before the surge"
+    left = np.trapezoid(np.r_[rho_g * H * H / 2, FL[:2]], np.r_[0.0, t[:2]])
+    assert Mx[1] == pytest.approx(left, rel=0.03)
+    tf = f["T"] / np.sqrt(9.81 / H)
+    w = (tf >= 0.5) & (tf <= 0.75)
+    far = np.trapezoid(f["F_far"][w] * rho_g * H * H, tf[w])
+    assert far == pytest.approx(np.trapezoid(FL[1:3], t[1:3]) - (Mx[2] - Mx[1]), rel=0.03)
+
+
+def test_buchner_momentum_H120_against_H60():
+    """The water's x-momentum is converged at H/60: within 1 % of H/120's up to 1.25 s."""
+    (_, a), (_, b) = (_csv(DATA / f"buchner_H{n}_momentum.csv") for n in (60, 120))
+    for k in range(5):
+        assert a["t"][k] == b["t"][k]
+        assert a["Mx"][k] == pytest.approx(b["Mx"][k], rel=0.01)
+
+
+@pytest.mark.parametrize("path", BUCHNER, ids=lambda p: p.stem)
 def test_buchner_profiles(path):
     _, d = _csv(path.with_name(path.name.replace("_p02H", "_profiles")))
     y = d["y_over_H"]

@@ -14,7 +14,9 @@ case.json.
   time-weighted mean over bins 0.005 wide in T; ``<tag>_profiles.csv``, the far-wall profile
   P against y/H at T = 2.6, 2.83 and 3.5 (linear in time between the steps around each);
   ``<tag>_summary.csv``, the measures of postprocess/dambreak_pressure.py taken of the series
-  at every time step (not of the binned one).
+  at every time step (not of the binned one); ``<tag>_wall_force.csv``, the far wall's pressure
+  force over its whole height against T (binned as the series); ``<tag>_momentum.csv``, the
+  water's momentum and the side walls' pressure forces at each written time (the fields).
 * ``column_1x2m``: ``<tag>_front.csv``, the front (the furthest alpha.water = 0.5 crossing along
   the floor's row of cells) every 0.005 s until it reaches the far wall; ``<tag>_fast_water.csv``,
   at t = 0.70, 0.75, ..., 1.10 s (those written), the area of the cells with alpha.water > 0.5
@@ -298,6 +300,34 @@ def analyse_buchner(case, geo, tag, out, argv, info):
     head = header(geo, info, argv, f"VOF reference, Buchner dam break at {cell}: far-wall pressure profiles "
                   "(linear in time between the two steps around each T)", colsdoc)
     write_csv(out / f"{tag}_profiles.csv", head, names, np.column_stack(prof), ["%.5f"] + ["%.5f", "%.4f"] * (len(prof) // 2))
+
+    # the far wall's force, and the water's momentum at the written times (docs/notes/wall_pressure_measurement.md)
+    rgh2 = pg * H
+    Tb, Fb = binned(T, p.sum(axis=1) * geo["dy_m"] / rgh2, BIN_T, T[-1])
+    head = header(geo, info, argv, f"VOF reference, Buchner dam break at {cell}: the far wall's pressure force "
+                  f"against time, time-weighted means over bins {BIN_T} wide in T",
+                  ["T = t sqrt(g/H) (-), the bin's centre",
+                   "F_far = sum of the wall cells' static p times their height, over the whole wall, "
+                   "/ (rho_water g H^2) (-; per unit width)"])
+    write_csv(out / f"{tag}_wall_force.csv", head, ["T", "F_far"], np.column_stack([Tb, Fb]), ["%.4f", "%.5f"])
+    nx, ny, dx, dy = geo["nx"], geo["ny"], geo["dx_m"], geo["dy_m"]
+    rows = []
+    for tw, d in sorted(time_dirs(case).items()):
+        if tw <= 0 or not (d / "U").exists() or not (d / "p").exists():
+            continue
+        a = read_field(d / "alpha.water", nx * ny).reshape(ny, nx)
+        u = read_field(d / "U", nx * ny).reshape(ny, nx, 3)
+        pf = read_field(d / "p", nx * ny).reshape(ny, nx)
+        m = geo["rho_water"] * a * dx * dy
+        rows.append([tw, tw * scale_t, (m * u[:, :, 0]).sum(), (m * u[:, :, 1]).sum(), pf[:, 0].sum() * dy,
+                     pf[:, -1].sum() * dy])
+    head = header(geo, info, argv, f"VOF reference, Buchner dam break at {cell}: the water's momentum and the "
+                  "walls' pressure forces at the times interFoam wrote its fields",
+                  ["t (s)", "T = t sqrt(g/H) (-)", "Mx = sum rho_water alpha u_x dx dy (N s/m)",
+                   "My, the same of u_y (N s/m)", "F_left = sum of the first column of cells' p times dy (N/m)",
+                   "F_far = the same of the last column (N/m)"])
+    write_csv(out / f"{tag}_momentum.csv", head, ["t", "T", "Mx", "My", "F_left", "F_far"], np.array(rows),
+              ["%.4f", "%.4f", "%.3f", "%.3f", "%.2f", "%.2f"])
 
     # summary
     P02, _ = series["p_02H"]
