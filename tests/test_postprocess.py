@@ -220,3 +220,25 @@ def test_bad_folder_gives_one_line(tmp_path, script):
         assert r.returncode == 2, (label, r.stderr[-2000:])
         assert len(lines) == 1 and lines[0].startswith(f"{script}: error: ") and says in lines[0], (label, lines)
         assert sorted(p.name for p in tmp_path.rglob("*")) == before, label
+
+
+@pytest.mark.serial
+def test_wall_momentum_buchner(tmp_path):
+    """Buchner at H/30 on 2 ranks to the first impact, snapshots every 0.01 s: the water's
+    x-momentum is interFoam's within 3 % at 0.25, 0.5 and 0.75 s, and the far wall's impulse that
+    it implies over 0.5-0.75 s within 10 % of interFoam's wall (125.8 N s/m; measured 123.5).
+    The wall particles' own reading is lower (90.9; docs/notes/wall_pressure_measurement.md): the
+    JSON keeps both, and a window without snapshots is refused in one line."""
+    case = tmp_path / "buchner.toml"
+    case.write_text((ROOT / "runs" / "dambreak_buchner.toml").read_text()
+                    .replace("output_interval_s = 0.05", "output_interval_s = 0.01"))
+    out = _run(tmp_path, case, "--spacing", "0.02", "--end-time", "0.76")
+    _script("wall_momentum.py", out)
+    res = json.loads((out / "wall_momentum.json").read_text())
+    for t in ("0.25", "0.5", "0.75"):
+        assert res["Mx_Ns_m"][t] == pytest.approx(res["vof"]["Mx_Ns_m"][t], rel=0.03)
+    assert res["far_from_momentum_Ns_m"] == pytest.approx(res["left_read_Ns_m"] - res["dMx_Ns_m"])
+    assert res["far_from_momentum_Ns_m"] == pytest.approx(res["vof"]["far_Ns_m"], rel=0.10)
+    assert res["far_read_Ns_m"] > 0.6 * res["far_from_momentum_Ns_m"]  # 74 % at this spacing, 54 % at H/60
+    r = run_script("wall_momentum.py", [out, "--window", "1.0", "1.2"])
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--window" in r.stderr, r.stderr
