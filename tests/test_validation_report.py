@@ -179,3 +179,39 @@ def test_render_command_rewrites_the_report(tmp_path):
     r = run_isph(["validate", "--render", bad, "--report", tmp_path / "w.md"])
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--render" in r.stderr, r.stderr
     assert not (tmp_path / "w.md").exists()
+
+
+def test_merge_puts_rerun_items_into_the_record_and_notes_them(tmp_path):
+    """``validate --quick --only still_tank --merge WHY``: the still tank is run again and put
+    into the record of ``--report`` in place of its own; every other item, the date and the wall
+    time stay as they were; the re-run (its items, code, reason) is noted and printed under the
+    heading, and the report is its record's rendering. Without --only, with a record of the
+    other mode, or with no record: one line, exit 2, nothing run or written."""
+    from conftest import run_isph
+
+    md, record = committed("validation.md")
+    report = tmp_path / "validation.md"
+    report.with_suffix(".json").write_text(json.dumps(record))
+    r = run_isph(["validate", "--quick", "--only", "still_tank", "--merge", "a test of the merge", "--report", report,
+                  "--out", tmp_path / "runs"])
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    merged = json.loads(report.with_suffix(".json").read_text())
+    assert list(merged["items"]) == list(record["items"])
+    for name in record["items"]:
+        if name != "still_tank":
+            assert merged["items"][name] == record["items"][name], name
+    assert [r_["quantity"] for r_ in merged["items"]["still_tank"]["rows"]] == \
+        [r_["quantity"] for r_ in record["items"]["still_tank"]["rows"]]
+    assert merged["date"] == record["date"] and merged["wall_seconds"] == record["wall_seconds"]
+    last = merged["reruns"][-1]
+    assert last["items"] == ["still_tank"] and last["why"] == "a test of the merge"
+    assert merged["reruns"][:-1] == record.get("reruns", [])
+    text = report.read_text()
+    assert text == validate.render_report(merged) and "Re-run with `--only still_tank`" in text
+    assert all((tmp_path / f["file"]).is_file() for f in merged["items"]["still_tank"]["figures"])
+    before = report.read_text()
+    for args in (["--merge", "why"], ["--full", "--only", "still_tank", "--merge", "why"],
+                 ["--only", "still_tank", "--merge", "why", "--report", tmp_path / "none" / "v.md"]):
+        r = run_isph(["validate", *args] + ([] if "--report" in args else ["--report", report]))
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--merge" in r.stderr, r.stderr
+    assert report.read_text() == before and not (tmp_path / "none").exists()

@@ -1,11 +1,14 @@
-"""``python -m isph_mpi validate [--quick | --full] [--out DIR] [--report FILE] [--ranks N] [--render JSON]``
+"""``python -m isph_mpi validate [--quick | --full] [--out DIR] [--report FILE] [--ranks N] [--only ITEM ...
+[--merge WHY]] [--render JSON]``
 
 Runs the validation cases, post-processes each with its script in ``postprocess/``, and writes
 one report: ``docs/validation.md`` (``--full``: ``docs/validation_full.md``; a summary, a table
 per case with every figure beside its reference and its target, the PNGs copied into
 ``docs/validation/`` with a caption each) and its JSON record ``docs/validation.json`` (every
 row, run and caption). The report is rendered from the record alone (:func:`render_report`), so
-``--render docs/validation.json`` rewrites it without running anything.
+``--render docs/validation.json`` rewrites it without running anything. ``--only ITEM ... --merge
+WHY`` runs those items again and puts them into the existing record (the others kept, the re-run
+and its reason noted under the report's heading).
 
 * ``--quick`` (default): coarse spacings, about 8 minutes on 2 cores, and the BP04 breaking
   wave at d/10 (``--only bp04``: 2-7 minutes);
@@ -672,15 +675,12 @@ def own_spacing_record(name):
                                           for f in figures]}
 
 
-def write_report(items, failures, report, mode, ranks, wall, git=None):
-    """Copy each item's PNGs beside ``report``, write the JSON record (``report`` with ``.json``)
-    and the report rendered from that record alone (:func:`render_report`)."""
-    from .. import __version__
-
+def _entries(items, report, mode):
+    """The record's entry of each item (its title, runs, rows and figures), its PNGs copied
+    beside ``report``."""
     fig_dir = report.parent / report.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
-    record = {"format": RECORD_FORMAT, "mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(),
-              "date": datetime.date.today().isoformat(), "version": __version__, "wall_seconds": wall, "items": {}}
+    entries = {}
     for it in items:
         figures = []
         for png, caption in it.figures:
@@ -695,11 +695,64 @@ def write_report(items, failures, report, mode, ranks, wall, git=None):
                  "rows": [r.as_dict() for r in it.rows], "figures": figures, "no_plot": no_plot}
         if mode == "quick" and own_spacing_record(it.name):
             entry["at_own_spacing"] = own_spacing_record(it.name)
-        record["items"][it.name] = entry
-    record["failures"] = dict(failures)
-    record["targets"] = targets_record()
+        entries[it.name] = entry
+    return entries
+
+
+def _write(record, report):
     report.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
     report.write_text(render_report(record))
+
+
+def write_report(items, failures, report, mode, ranks, wall, git=None):
+    """Copy each item's PNGs beside ``report``, write the JSON record (``report`` with ``.json``)
+    and the report rendered from that record alone (:func:`render_report`)."""
+    from .. import __version__
+
+    record = {"format": RECORD_FORMAT, "mode": mode, "ranks": ranks, "machine": _machine(), "git": git or git_hash(),
+              "date": datetime.date.today().isoformat(), "version": __version__, "wall_seconds": wall,
+              "items": _entries(items, report, mode)}
+    record["failures"] = dict(failures)
+    record["targets"] = targets_record()
+    _write(record, report)
+
+
+def merge_record(record, entries, failures, wall, git, why):
+    """``record`` (a report's JSON record) with the items of ``entries`` put in place of its own
+    (new ones appended), the failures of the re-run items replaced, the targets as the code holds
+    them now, and the re-run noted in ``reruns`` (its items, code, date, minutes and reason), which
+    the report prints under its heading."""
+    out = dict(record, items=dict(record["items"]), failures=dict(record.get("failures", {})))
+    for name, entry in entries.items():
+        out["items"][name] = entry
+    for name in entries.keys() | dict(failures).keys():
+        out["failures"].pop(name, None)
+    out["failures"].update(dict(failures))
+    out["targets"] = targets_record()
+    names = list(entries) + [n for n, _ in failures if n not in entries]
+    out["reruns"] = list(record.get("reruns", [])) + [
+        {"items": names, "git": git, "date": datetime.date.today().isoformat(), "wall_seconds": wall, "why": why}]
+    return out
+
+
+def _record_to_merge(p, args):
+    """The record ``--merge`` puts its items into (``--report``'s JSON), checked before any run:
+    it must exist, be a record of this layout, and be of the same mode and rank count."""
+    source = Path(args.report).with_suffix(".json")
+    try:
+        record = json.loads(source.read_text())
+    except OSError as e:
+        p.error(f"--merge: the record {source} cannot be read ({e.strerror}); run the whole report first, or give "
+                "--report the report whose record it is")
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        p.error(f"--merge: the record {source} is not JSON ({e})")
+    mode = "full" if args.full else "quick"
+    if not isinstance(record, dict) or record.get("format") != RECORD_FORMAT:
+        p.error(f"--merge: {source} is not a validation record of format {RECORD_FORMAT} (as validate writes it)")
+    if record.get("mode") != mode or record.get("ranks") != args.ranks:
+        p.error(f"--merge: {source} is a {record.get('mode')} record on {record.get('ranks')} ranks; give the same "
+                f"(--{record.get('mode')} --ranks {record.get('ranks')})")
+    return record
 
 
 #: the JSON record's layout: 2 added each row's TARGETS key, the runs, the figures with their
@@ -877,6 +930,9 @@ def main(argv):
                         "its JSON record and its PNGs go beside it)")
     p.add_argument("--ranks", type=int, default=min(2, os.cpu_count() or 1), help="MPI ranks per run (default 2)")
     p.add_argument("--only", nargs="+", choices=sorted(ITEMS), help="run only these items")
+    p.add_argument("--merge", metavar="WHY", default=None,
+                   help="with --only: put the re-run items into the existing record of --report (the other items "
+                        "kept as they were) and note the re-run there, with this reason")
     p.add_argument("--render", metavar="JSON", default=None,
                    help="run nothing: rewrite the report from this JSON record (e.g. docs/validation.json) into "
                         "--report, by default the record's name with .md")
@@ -885,6 +941,13 @@ def main(argv):
         return render_main(p, args)
     if args.report is None:
         args.report = str(ROOT / "docs" / ("validation_full.md" if args.full else "validation.md"))
+    merge_into = None
+    if args.merge is not None:
+        if not args.only:
+            p.error("--merge puts re-run items into an existing report: name them with --only")
+        if not args.merge.strip():
+            p.error("--merge: give the reason of the re-run (it is printed in the report)")
+        merge_into = _record_to_merge(p, args)
     if int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) > 1:
         p.error("validate starts mpirun itself: run it as 'python -m isph_mpi validate', not under mpirun")
     if not 1 <= args.ranks <= (os.cpu_count() or 1):
@@ -912,7 +975,11 @@ def main(argv):
         except RuntimeError as e:
             failures.append((name, str(e)))
             print(f"[validate] {name}: failed: {e}", flush=True)
-    write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
+    if merge_into is not None:
+        _write(merge_record(merge_into, _entries(items, report, mode), failures, time.time() - t0, git,
+                            args.merge.strip()), report)
+    else:
+        write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
     n_no = sum(r.ok is False for it in items for r in it.rows)  # misses and ends not reached
     print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
     return 1 if failures or n_no else 0
