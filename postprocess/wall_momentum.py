@@ -17,9 +17,10 @@ floor's reading less the weight against ``My(t1) - My(t0)``. Where the reading i
 wall exerts in the run's own dynamics the two agree; where they differ, the difference is
 delivered by something the pressure field does not show (the Neumann pairs' approach term, the
 corrector's non-conservative part; docs/notes/wall_pressure_measurement.md). The committed VOF
-reference (``postprocess/vof/data/buchner_<tag>_momentum.csv`` and ``_wall_force.csv``) gives the
-same figures of the interFoam solution: its momentum at its written times and its far wall's
-force over the whole height. Prints them and writes ``wall_momentum.json`` into the output folder.
+reference (``postprocess/vof/data/buchner_<tag>_momentum.csv`` and ``_wall_force.csv``) gives, for
+a run of that case, the same figures of the interFoam solution: its momentum at its written
+times and its far wall's force over the whole height. Prints them and writes
+``wall_momentum.json`` into the output folder.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ import numpy as np
 
 from common import ROOT, ArgumentParser, fail, guarded, load_summary, run_folder, snapshots
 from isph_mpi.checks.analysis import read_series
+from isph_mpi.physics.kinds import FLUID
 
 VOF = ROOT / "postprocess" / "vof" / "data"
 
@@ -45,14 +47,18 @@ def loads(out):
     """Per snapshot: t, Mx, My, F_left, F_far, F_floor (N/m) and the water's weight (N/m)."""
     case = tomllib.loads((out / "case.toml").read_text())
     dx = float(load_summary(out)["spacing_m"])  # the run's own (--spacing overrides the case file's)
-    pts = np.asarray(case["walls"][0]["points_m"], float)
+    walls = case.get("walls", [])
+    pts = np.asarray(walls[0]["points_m"], float) if len(walls) == 1 else np.zeros((0, 2))
+    if len(pts) != 4 or len(case.get("water", [])) != 1:
+        fail(f"{out}: a run of {case.get('case', {}).get('name', '?')}; this reads a dam break in one open tank "
+             "(one wall of 4 points, one water box), as runs/dambreak_buchner.toml is")
     x_left, x_far, y_floor = pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min()
     rho0 = float(case["fluid"]["density_kg_m3"])
     g = abs(float(case["fluid"]["gravity_m_s2"][1]))
     rows = []
     for t, x, d in snapshots(out):
         kind, p, v = d["kind"], d["pressure"], d["velocity"]
-        fluid = kind == 0
+        fluid = kind == FLUID
         m = rho0 * dx * dx  # the fluid particles' mass per m of width (a lattice of dx)
         wall = ~fluid
         tol = 0.25 * dx  # the first row of wall particles lies dx/2 behind each wall line
@@ -79,10 +85,12 @@ def main():
     p.add_argument("out", help="the run's output folder (particles.pvd, case.toml)")
     p.add_argument("--window", nargs=2, type=float, default=(0.5, 0.75), metavar=("T0_S", "T1_S"),
                    help="the time window in seconds (default 0.5 0.75: the VOF fields' written times)")
-    p.add_argument("--vof", default="H60", choices=("H60", "H120"), help="the VOF reference to compare with (default H60)")
+    p.add_argument("--vof", default="H60", choices=("H60", "H120"),
+                   help="the VOF reference to compare with (default H60)")
     args = p.parse_args()
     out = run_folder(args.out, "case.toml", "summary.json", "particles.pvd")
     series, rho0, g, H = loads(out)
+    buchner = tomllib.loads((out / "case.toml").read_text())["case"]["name"] == "dambreak_buchner"
     t0, t1 = args.window
     s = window(series, t0, t1)
     t = series[s, 0]
@@ -100,7 +108,7 @@ def main():
            "left_read_Ns_m": I_left, "far_read_Ns_m": I_far, "far_from_momentum_Ns_m": I_left - dMx,
            "floor_read_less_weight_Ns_m": I_floor - I_weight}
     mom, force = VOF / f"buchner_{args.vof}_momentum.csv", VOF / f"buchner_{args.vof}_wall_force.csv"
-    if mom.is_file() and force.is_file():
+    if buchner and mom.is_file() and force.is_file():
         m, f = read_csv(mom), read_csv(force)
         scale = rho0 * g * H * H
         tf = f["T"] / math.sqrt(g / H)

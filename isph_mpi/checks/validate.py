@@ -160,6 +160,8 @@ TARGETS = {
     "buchner.p_02H_sensor_first_max": Target("0.69 at T = 2.74 (the measured curve)", "+- 15 %", _within(0.69, 0.15)),
     "buchner.p_02H_sensor_mean_3_5": Target("0.55 (the measured curve)", "+- 15 %", _within(0.55, 0.15)),
     "buchner.p_02H_sensor_impact_time": Target("2.590 (the measured curve)", "+- 0.1", _near(2.59, 0.1)),
+    "buchner.far_wall_impulse_momentum": Target("125.8 (interFoam at H/60, its far wall's pressure over "
+                                                "0.5-0.75 s; postprocess/vof/data)"),
     "lobovsky.p1_sensor_peak": Target("2.840 (Lobovsky et al. 2014)", "+- 25 %", _within(2.84, 0.25)),
     "lobovsky.p1_sensor_impulse": Target("1.07 (the measured curve)", "0.9-1.5", lambda v: 0.9 <= v <= 1.5),
     "lobovsky.p1_sensor_first_rise": Target("2.430 (Lobovsky et al. 2014)", "+- 0.05", _near(2.43, 0.05)),
@@ -438,7 +440,21 @@ SENSOR = "the wall particles' pressure over the case's probes.patch_m, sampled e
 REALISATIONS = 3
 
 
-def _pressure_item(v, name, title, case, H, quick_div, measures, label, probes, measured):
+def _momentum_rows(v, name, folder):
+    """The Buchner far wall's load as the water's momentum gives it over the first impact,
+    0.5-0.75 s (``postprocess/wall_momentum.py`` on the unperturbed sample's snapshots: the left
+    wall's read impulse, a smooth load, less the change of Mx), beside interFoam's. The wall
+    particles' own reading of the same impulse needs snapshots every 0.01 s (the far wall's load
+    swings between snapshots), so it is in docs/notes/wall_pressure_measurement.md, not here."""
+    v.post("wall_momentum.py", folder)
+    m = json.loads((folder / "wall_momentum.json").read_text())
+    every = f"snapshots every {(m['window_s'][1] - m['window_s'][0]) / (m['snapshots'] - 1):.2g} s"
+    return [scored(f"{name}.far_wall_impulse_momentum", "far wall's impulse over 0.5 <= t <= 0.75 s that the water's "
+                   "momentum implies (the left wall's read impulse less the change of Mx), N s per m; the unperturbed "
+                   f"sample, {every}", m["far_from_momentum_Ns_m"], f"{m['far_from_momentum_Ns_m']:.1f}")]
+
+
+def _pressure_item(v, name, title, case, H, quick_div, measures, label, probes, measured, extra_rows=None):
     """A dam-break probe item: each measure is the mean over :data:`REALISATIONS` samples of the
     run, scored on that mean, with every sample shown; the health rows and the plot are those
     of the unperturbed sample."""
@@ -465,6 +481,8 @@ def _pressure_item(v, name, title, case, H, quick_div, measures, label, probes, 
         tag = "" if source == "probes" else "_sensor"
         it.rows.append(scored(f"{name}.{probe}{tag}_{key}", f"{probe} {what}: mean of {len(values)} samples",
                               mean, f"{_num(mean, '{:.3f}')} ({shown})"))
+    if extra_rows is not None:
+        it.rows += extra_rows(v, name, first[0])
     it.rows += health_rows(first[1], end)
     it.spacing = f"H/dx = {H / dx:.0f}, {REALISATIONS} samples"
     it.figures.append((first[0] / "pressure.png", f"Wall pressure p/(rho g H) against t (g/H)^1/2 at {probes}, "
@@ -488,7 +506,7 @@ def buchner(v: Validation):
                            ("p_02H", "mean_3_5", f"as a sensor ({SENSOR}): time mean, 3 <= T <= 5", "sensors"),
                            ("p_02H", "impact_time", f"as a sensor ({SENSOR}): impact time (P first above 0.35), T",
                             "sensors")],
-                          "Buchner dam break", "the probe 0.2 H above the floor", "Buchner 2002")
+                          "Buchner dam break", "the probe 0.2 H above the floor", "Buchner 2002", _momentum_rows)
 
 
 def lobovsky(v: Validation):
@@ -975,11 +993,15 @@ def main(argv):
         except RuntimeError as e:
             failures.append((name, str(e)))
             print(f"[validate] {name}: failed: {e}", flush=True)
+    n_no = sum(r.ok is False for it in items for r in it.rows)  # misses and ends not reached
     if merge_into is not None:
-        _write(merge_record(merge_into, _entries(items, report, mode), failures, time.time() - t0, git,
-                            args.merge.strip()), report)
+        merged = merge_record(merge_into, _entries(items, report, mode), failures, time.time() - t0, git,
+                              args.merge.strip())
+        _write(merged, report)
+        total = sum(r["ok"] is False for e in merged["items"].values() for r in e["rows"])
+        print(f"[validate] merged {', '.join(args.only)} into {report} ({n_no} of their targets not met, {total} in "
+              f"the report; {len(failures)} items failed)")
     else:
         write_report(items, failures, report, mode, args.ranks, time.time() - t0, git)
-    n_no = sum(r.ok is False for it in items for r in it.rows)  # misses and ends not reached
-    print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
+        print(f"[validate] wrote {report} ({n_no} targets not met, {len(failures)} items failed)")
     return 1 if failures or n_no else 0
