@@ -31,7 +31,7 @@ import tomllib
 import numpy as np
 
 from common import ROOT, ArgumentParser, fail, guarded, load_summary, run_folder, snapshots
-from isph_mpi.checks.analysis import read_series
+from isph_mpi.checks.analysis import impulse, read_series
 from isph_mpi.physics.kinds import FLUID
 
 VOF = ROOT / "postprocess" / "vof" / "data"
@@ -44,7 +44,8 @@ def read_csv(path):
 
 
 def loads(out):
-    """Per snapshot: t, Mx, My, F_left, F_far, F_floor (N/m) and the water's weight (N/m)."""
+    """Per snapshot: t, Mx, My, F_left, F_far, F_floor (N/m) and the water's weight (N/m); and
+    the case's name, rho0, |g| and the water column's height."""
     case = tomllib.loads((out / "case.toml").read_text())
     dx = float(load_summary(out)["spacing_m"])  # the run's own (--spacing overrides the case file's)
     walls = case.get("walls", [])
@@ -55,13 +56,13 @@ def loads(out):
     x_left, x_far, y_floor = pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min()
     rho0 = float(case["fluid"]["density_kg_m3"])
     g = abs(float(case["fluid"]["gravity_m_s2"][1]))
+    m = rho0 * dx * dx  # the fluid particles' mass per m of width (a lattice of dx)
+    tol = 0.25 * dx  # the first row of wall particles lies dx/2 behind each wall line
     rows = []
     for t, x, d in snapshots(out):
         kind, p, v = d["kind"], d["pressure"], d["velocity"]
         fluid = kind == FLUID
-        m = rho0 * dx * dx  # the fluid particles' mass per m of width (a lattice of dx)
         wall = ~fluid
-        tol = 0.25 * dx  # the first row of wall particles lies dx/2 behind each wall line
         left = wall & (np.abs(x[:, 0] - (x_left - dx / 2)) < tol) & (x[:, 1] > y_floor)
         far = wall & (np.abs(x[:, 0] - (x_far + dx / 2)) < tol) & (x[:, 1] > y_floor)
         floor = wall & (np.abs(x[:, 1] - (y_floor - dx / 2)) < tol) & (x[:, 0] > x_left) & (x[:, 0] < x_far)
@@ -69,7 +70,8 @@ def loads(out):
                      dx * p[floor].sum(), m * g * fluid.sum()])
     if len(rows) < 3:
         fail(f"{out}: {len(rows)} particle snapshots; this needs a run written every 0.01 s or so")
-    return np.array(rows), rho0, g, float(case["water"][0]["box_m"][3]) - float(case["water"][0]["box_m"][2])
+    box = case["water"][0]["box_m"]
+    return np.array(rows), case["case"]["name"], rho0, g, float(box[3]) - float(box[2])
 
 
 def window(series, t0, t1):
@@ -89,15 +91,13 @@ def main():
                    help="the VOF reference to compare with (default H60)")
     args = p.parse_args()
     out = run_folder(args.out, "case.toml", "summary.json", "particles.pvd")
-    series, rho0, g, H = loads(out)
-    buchner = tomllib.loads((out / "case.toml").read_text())["case"]["name"] == "dambreak_buchner"
+    series, name, rho0, g, H = loads(out)
     t0, t1 = args.window
     s = window(series, t0, t1)
     t = series[s, 0]
     i0, i1 = np.flatnonzero(s)[[0, -1]]
-    dMx, dMy = series[i1, 1] - series[i0, 1], series[i1, 2] - series[i0, 2]
-    I_left, I_far, I_floor, I_weight = (float(np.trapezoid(series[s, k], t)) for k in (3, 4, 5, 6))
-    dMx, dMy = float(dMx), float(dMy)
+    dMx, dMy = (float(series[i1, k] - series[i0, k]) for k in (1, 2))
+    I_left, I_far, I_floor, I_weight = (impulse(series[:, 0], series[:, k], t[0], t[-1]) for k in (3, 4, 5, 6))
     print(f"{out}: snapshots at {t[0]:.3f} ... {t[-1]:.3f} s ({s.sum()})")
     print(f"  Mx {series[i0, 1]:.1f} -> {series[i1, 1]:.1f} N s/m (change {dMx:+.1f}); My {series[i0, 2]:.1f} -> "
           f"{series[i1, 2]:.1f} (change {dMy:+.1f})")
@@ -108,12 +108,11 @@ def main():
            "left_read_Ns_m": I_left, "far_read_Ns_m": I_far, "far_from_momentum_Ns_m": I_left - dMx,
            "floor_read_less_weight_Ns_m": I_floor - I_weight}
     mom, force = VOF / f"buchner_{args.vof}_momentum.csv", VOF / f"buchner_{args.vof}_wall_force.csv"
-    if buchner and mom.is_file() and force.is_file():
+    if name == "dambreak_buchner" and mom.is_file() and force.is_file():
         m, f = read_csv(mom), read_csv(force)
-        scale = rho0 * g * H * H
         tf = f["T"] / math.sqrt(g / H)
-        sv = (tf >= t0) & (tf <= t1)
-        res["vof"] = {"tag": args.vof, "far_Ns_m": float(np.trapezoid(f["F_far"][sv] * scale, tf[sv])),
+        far = impulse(tf, f["F_far"] * rho0 * g * H * H, t0, t1)
+        res["vof"] = {"tag": args.vof, "far_Ns_m": far,
                       "Mx_Ns_m": {f"{a:g}": float(b) for a, b in zip(m["t"], m["Mx"])}}
         res["Mx_Ns_m"] = {f"{tq:g}": float(np.interp(tq, series[:, 0], series[:, 1])) for tq in m["t"]
                           if tq <= series[-1, 0] + 1e-9}
@@ -122,6 +121,7 @@ def main():
         print("  this run's Mx at those times: " + ", ".join(f"{k} s {v:.1f}" for k, v in res["Mx_Ns_m"].items()))
     (out / "wall_momentum.json").write_text(json.dumps(res, indent=1) + "\n")
     print(f"written {out / 'wall_momentum.json'}")
+
 
 if __name__ == "__main__":
     guarded(main)
